@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from stagesim import __version__
-from stagesim.exceptions import DesignError, StagesimError
+from stagesim.exceptions import DesignError, InputError, StagesimError
 
 __all__ = ["main", "default_design_path"]
 
@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     except _UsageError as err:
         print(f"stagesim: error: {err}", file=sys.stderr)
         return 2
-    except DesignError as err:
+    except InputError as err:  # includes DesignError
         print(f"stagesim: error: {err}", file=sys.stderr)
         return 2
     except StagesimError as err:

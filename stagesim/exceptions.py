@@ -6,14 +6,30 @@ it as one line and exit with code 2.
 
 from __future__ import annotations
 
-__all__ = ["StagesimError", "DesignError", "ModelError", "AnalysisError"]
+__all__ = ["StagesimError", "InputError", "DesignError", "ModelError", "AnalysisError"]
 
 
 class StagesimError(Exception):
     """Base class of all stagesim errors."""
 
 
-class DesignError(StagesimError, ValueError):
+class InputError(StagesimError, ValueError):
+    """User input (a command-line option, a data file, an API argument) is invalid.
+
+    Parameters
+    ----------
+    key : str
+        The offending option or key, e.g. ``--fmin-hz`` or ``frequency_hz`` (a CSV column).
+    message : str
+        What is wrong, including the value and its unit.
+    """
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        super().__init__(f"{key}: {message}")
+
+
+class DesignError(InputError):
     """A stage design (TOML file or dataclass) is invalid.
 
     Parameters
@@ -23,10 +39,6 @@ class DesignError(StagesimError, ValueError):
     message : str
         What is wrong, including the value and its unit.
     """
-
-    def __init__(self, key: str, message: str):
-        self.key = key
-        super().__init__(f"{key}: {message}")
 
 
 class ModelError(StagesimError, RuntimeError):
