@@ -66,6 +66,8 @@
       <geom name="y_pivot_geom0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="y_pivot_mesh0"/>
       <site name="x_pivot_centre" size="0.0002" pos="-0.0622955 -0.045 0" group="3"/>
       <site name="y_pivot_centre" size="0.0002" pos="0.045 -0.0622955 0" group="3"/>
+      <site name="x_sensor_probe" size="0.0005" pos="0.005 0 0.0114" group="3"/>
+      <site name="y_sensor_probe" size="0.0005" pos="0 0.005 0.0114" quat="0.707107 0 0 0.707107" group="3"/>
       <body name="x_stack" pos="-0.065021 -0.027 0">
         <inertial pos="0 0 0" mass="0.00132768" diaginertia="2.16102e-08 1.6801e-08 1.31573e-08"/>
         <joint name="x_piezo_extension" type="slide" stiffness="200000000" damping="93.2776" pos="-0.000274488 0 0" axis="1 0 0"/>
@@ -263,8 +265,8 @@
   </actuator>
 
   <sensor>
-    <framepos objtype="site" objname="x_sensor" name="x_sensor_pos"/>
-    <framepos objtype="site" objname="y_sensor" name="y_sensor_pos"/>
+    <framepos objtype="site" objname="x_sensor" reftype="site" refname="x_sensor_probe" name="x_sensor_pos"/>
+    <framepos objtype="site" objname="y_sensor" reftype="site" refname="y_sensor_probe" name="y_sensor_pos"/>
     <jointpos joint="x_piezo_extension" name="x_piezo_extension"/>
 
     <actuatorfrc actuator="x_piezo" name="x_piezo_force"/>

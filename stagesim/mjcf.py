@@ -258,11 +258,19 @@ def build_spec(layout: Layout) -> tuple[mujoco.MjSpec, ModelInfo]:
         bodies[side].add_site(name=f"{flex.name}_centre", pos=(np.array(flex.centre) - origins[side]).tolist(),
                               size=[2e-4, 2e-4, 2e-4], group=3)
 
+    # A capacitive sensor measures the target's displacement along its axis relative to its probe, which
+    # is fixed to the frame: the probe is a frame site at the target's rest position with its x axis along
+    # the sensing direction, so component 0 of `<sensor>_pos` is the measured displacement [m].
     for sensor in layout.sensors:
         pos = np.array(sensor.point) - origins[sensor.part]
         bodies[sensor.part].add_site(name=sensor.name, pos=pos.tolist(), size=[5e-4, 5e-4, 5e-4], group=3)
+        half = 0.5 * np.arctan2(sensor.direction[1], sensor.direction[0])
+        bodies[FRAME].add_site(name=f"{sensor.name}_probe", pos=(np.array(sensor.point) - origins[FRAME]).tolist(),
+                               quat=[float(np.cos(half)), 0.0, 0.0, float(np.sin(half))],
+                               size=[5e-4, 5e-4, 5e-4], group=3)
         spec.add_sensor(name=f"{sensor.name}_pos", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensor.name)
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensor.name,
+                        reftype=mujoco.mjtObj.mjOBJ_SITE, refname=f"{sensor.name}_probe")
 
     for stack in layout.stacks:
         joint = f"{stack.name}_extension"
