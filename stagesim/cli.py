@@ -138,6 +138,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-n", type=int, default=10, help="number of modes (default 10)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_modes)
+
+    from stagesim.cli_design import register as register_design
+
+    register_design(sub)
     return parser
 
 
