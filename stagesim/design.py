@@ -122,6 +122,9 @@ class CapacitiveSensor:
     """Capacitive displacement sensor (ADE 8810): static gain 2.5 um/V (Yong et al. 2009, Sec. III)."""
 
     gain: float = field(default=2.5e-6, metadata=_q("m/V"))
+    # The paper gives no noise figure for the sensors; 1 nm RMS white noise is an assumption of the order of
+    # capacitive gauges at a 10 kHz bandwidth (docs/model.md). Used by the noise-excited experiments.
+    noise_rms: float = field(default=1e-9, metadata=_q("m", positive=False, doc="white measurement noise, RMS"))
 
 
 @dataclass(frozen=True)
@@ -208,6 +211,9 @@ class AxisDesign:
     guide_support: BeamPairSpec = field(default_factory=BeamPairSpec)
     stack_misalignment: float = field(
         default=0.0, metadata=_q("rad", positive=False, doc="stack axis rotated about z from u")
+    )
+    sensor_misalignment: float = field(
+        default=0.0, metadata=_q("rad", positive=False, doc="sensing axis rotated about z from u")
     )
 
 
@@ -467,11 +473,10 @@ def validate_design(design: StageDesign) -> None:
                 f"{prefix}.guide_support.spacing",
                 f"{axis.guide_support.spacing:.4g} m exceeds the guide bar depth {axis.guide_bar.depth:.4g} m",
             )
-        if abs(axis.stack_misalignment) >= 0.1:
-            raise DesignError(
-                f"{prefix}.stack_misalignment",
-                f"{axis.stack_misalignment!r} rad is not a small misalignment (|angle| < 0.1 rad)",
-            )
+        for key in ("stack_misalignment", "sensor_misalignment"):
+            angle = getattr(axis, key)
+            if abs(angle) >= 0.1:
+                raise DesignError(f"{prefix}.{key}", f"{angle!r} rad is not a small misalignment (|angle| < 0.1 rad)")
 
 
 # --------------------------------------------------------------------------------------- writing

@@ -11,6 +11,7 @@ Each axis is laid out in its own frame (u drive direction, v lateral); the y axi
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -21,7 +22,7 @@ from shapely.ops import unary_union
 from stagesim.design import AxisDesign, BeamPairSpec, HingeSpec, StageDesign
 from stagesim.exceptions import DesignError
 from stagesim.flexures.beam import beam_stiffness
-from stagesim.flexures.notch import notch_stiffness, notch_thickness_profile
+from stagesim.flexures.notch import ROTATION_MODELS, notch_stiffness, notch_thickness_profile
 from stagesim.flexures.stiffness import FlexureStiffness
 
 __all__ = ["Solid", "Part", "Flexure", "Stack", "Sensor", "Layout", "build_layout", "FRAME"]
@@ -123,13 +124,18 @@ class Stack:
 
 @dataclass(frozen=True)
 class Sensor:
-    """A displacement sensor reading `part`'s position along `direction` at `point` [m]."""
+    """A displacement sensor reading `part`'s position along `direction` at `point` [m].
+
+    `axis_direction` is the ideal sensing axis (the axis of motion); `direction` differs from it by the
+    design's ``sensor_misalignment``.
+    """
 
     name: str
     axis_name: str
     part: str
     point: tuple[float, float, float]
     direction: tuple[float, float, float]
+    axis_direction: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -199,6 +205,26 @@ def _notch_outline(frame: _AxisFrame, uc: float, vc: float, R: float, t: float, 
     return frame.poly(upper + lower)
 
 
+@functools.lru_cache(maxsize=4096)
+def _cached_notch_stiffness(E: float, nu: float, b: float, R: float, t: float, model: str, func) -> FlexureStiffness:
+    # `func` (the registered model function) is part of the key, so re-registering a name is never stale.
+    return notch_stiffness(E, nu, b, R, t, model)
+
+
+@functools.lru_cache(maxsize=4096)
+def _cached_beam_stiffness(E: float, nu: float, b: float, l: float, t: float) -> FlexureStiffness:
+    return beam_stiffness(E, nu, b, l, t)
+
+
+def _notch_k(E: float, nu: float, b: float, R: float, t: float, model: str) -> FlexureStiffness:
+    """notch_stiffness, memoised: the hinges of a stage, and of the variants of a sweep, repeat (the
+    frozen FlexureStiffness is shared, the values are those of a fresh call)."""
+    func = ROTATION_MODELS.get(model)
+    if func is None:
+        return notch_stiffness(E, nu, b, R, t, model)  # raises the registry's error
+    return _cached_notch_stiffness(E, nu, b, R, t, model, func)
+
+
 def _hinge_lateral_width(h: HingeSpec) -> float:
     """Extent of the hinge block across its bridge [m]: t + 2R for a notch, t for a leaf."""
     return h.thickness + 2.0 * h.radius if h.type == "circular" else h.thickness
@@ -214,11 +240,11 @@ def _hinge_flexure(
     zb = (-0.5 * b, 0.5 * b)
     if h.type == "circular":
         model = h.model or design.hinge_model
-        k = notch_stiffness(E, nu, b, h.radius, h.thickness, model)
+        k = _notch_k(E, nu, b, h.radius, h.thickness, model)
         outline = _notch_outline(frame, uc, vc, h.radius, h.thickness)
     else:
         model = None
-        k = beam_stiffness(E, nu, b, h.length, h.thickness)
+        k = _cached_beam_stiffness(E, nu, b, h.length, h.thickness)
         outline = frame.rect(uc - h.length / 2, uc + h.length / 2, vc - h.thickness / 2, vc + h.thickness / 2)
     x, y = frame.point(uc, vc)
     return Flexure(
@@ -234,7 +260,7 @@ def _pair_flexure(
 ) -> Flexure:
     material = design.material.resolve()
     b = design.plate_thickness
-    single = beam_stiffness(material.youngs_modulus, material.poisson_ratio, b, p.length, p.thickness)
+    single = _cached_beam_stiffness(material.youngs_modulus, material.poisson_ratio, b, p.length, p.thickness)
     du, dv = along
     nu_, nv_ = -dv, du  # in-plane normal: the leaf's thickness direction
     solids = []
@@ -348,9 +374,11 @@ def _axis_mechanism(name: str, axis: AxisDesign, angle: float, design: StageDesi
                                          max(v_end, v_end + sign * ANCHOR_DEPTH)), *zb))
 
     target = design.platform
-    sensor_dir = f.vec(1.0, 0.0)
+    # A misaligned sensor reads cos(a) of the drive motion plus sin(a) of the lateral motion.
+    sensor_dir = f.vec(math.cos(axis.sensor_misalignment), math.sin(axis.sensor_misalignment))
     sx, sy = f.point(0.5 * target.target_length, 0.0)
-    sensor = Sensor(f"{name}_sensor", name, "platform", (sx, sy, 0.5 * b + 0.5 * target.target_height), sensor_dir)
+    sensor = Sensor(f"{name}_sensor", name, "platform", (sx, sy, 0.5 * b + 0.5 * target.target_height), sensor_dir,
+                    f.vec(1.0, 0.0))
     return parts, flexures, [input_flexure] + supports, stacks, sensor, frame_solids
 
 
@@ -416,8 +444,15 @@ def check_overlaps(layout: Layout) -> None:
         items.append((stack.name, stack.key, _footprint(stack.solids, -0.5 * b, 0.5 * b)))
     frame = _footprint(layout.frame_solids, -0.5 * b, 0.5 * b)
     items.append((FRAME, "frame", frame))
+    # Bounding boxes first: pairs whose boxes are apart cannot overlap (most pairs), so only the few
+    # neighbours go through the polygon intersection. The same pairs are checked in the same order.
+    boxes = [fp.bounds for _, _, fp in items]
     for i in range(len(items)):
+        ax0, ay0, ax1, ay1 = boxes[i]
         for j in range(i + 1, len(items)):
+            bx0, by0, bx1, by1 = boxes[j]
+            if bx0 >= ax1 or ax0 >= bx1 or by0 >= ay1 or ay0 >= by1:
+                continue
             name_a, key_a, a = items[i]
             name_b, key_b, bb = items[j]
             area = a.intersection(bb).area

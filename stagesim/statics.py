@@ -42,7 +42,9 @@ class AxisStatics:
     amplification_effective : float
         travel / stack_stroke [-].
     cross_axis_ratio : float
-        |displacement of the other axis| / travel at full stroke [-].
+        |displacement of the other axis| / travel at full stroke [-], both along the ideal axes of motion
+        at the sensor targets (the mechanism's coupling; a misaligned sensor adds to the *measured* coupling,
+        which :mod:`stagesim.sweep` reports).
     """
 
     travel: float
@@ -140,7 +142,8 @@ def compute_statics(stage: Stage) -> StaticsResult:
     model, lin, design = stage.model, stage.linear, stage.design
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    sensors = {s.axis_name: site_displacement_map(model, data, s.name, s.direction) for s in stage.layout.sensors}
+    sensors = {s.axis_name: site_displacement_map(model, data, s.name, s.axis_direction)
+               for s in stage.layout.sensors}
     stacks = {s.axis_name: s for s in stage.layout.stacks}
     names = [model.actuator(a).name for a in range(model.nu)]
     dv = design.piezo.voltage_max - design.piezo.voltage_min
