@@ -67,70 +67,70 @@
       <site name="x_pivot_centre" size="0.0002" pos="-0.0622955 -0.045 0" group="3"/>
       <site name="y_pivot_centre" size="0.0002" pos="0.045 -0.0622955 0" group="3"/>
       <site name="x_sensor_probe" size="0.0005" pos="0.005 0 0.0114" group="3"/>
-      <site name="y_sensor_probe" size="0.0005" pos="0 0.005 0.0114" quat="0.707107 0 0 0.707107" group="3"/>
+      <site name="y_sensor_probe" size="0.0005" pos="0 0.005 0.0114" quat="0.711901 0 0 0.70228" group="3"/>
       <body name="x_stack" pos="-0.065021 -0.027 0">
         <inertial pos="0 0 0" mass="0.00132768" diaginertia="2.16102e-08 1.6801e-08 1.31573e-08"/>
-        <joint name="x_piezo_extension" type="slide" stiffness="200000000" damping="93.2776" pos="-0.000274488 0 0" axis="1 0 0"/>
+        <joint name="x_piezo_extension" type="slide" stiffness="200000000" damping="93.0358" pos="-0.000274488 0 0" axis="1 0 0"/>
         <geom name="x_stack_geom0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.25 0.25 0.3 1" mesh="x_stack_mesh0"/>
         <geom name="x_input_hinge_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="x_input_hinge_mesh0"/>
         <site name="x_input_hinge_centre" size="0.0002" pos="0.00272551 0 0" group="3"/>
         <body name="x_lever__loop1" pos="0.018787 0.00447562 0">
           <inertial pos="0 0 0" quat="0.505241 0.494703 -0.505241 0.494703" mass="0.02711" diaginertia="8.87288e-06 7.59184e-06 2.02132e-06"/>
-          <joint name="x_input_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.71" pos="-0.0160615 -0.00447562 0" axis="1 0 0"/>
-          <joint name="x_input_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.1025" pos="-0.0160615 -0.00447562 0" axis="0 1 0"/>
-          <joint name="x_input_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.9759" pos="-0.0160615 -0.00447562 0"/>
-          <joint name="x_input_hinge_rx" stiffness="830.918" damping="0.00038753" pos="-0.0160615 -0.00447562 0" axis="1 0 0"/>
-          <joint name="x_input_hinge_ry" stiffness="4587.63" damping="0.00213962" pos="-0.0160615 -0.00447562 0" axis="0 1 0"/>
-          <joint name="x_input_hinge_rz" stiffness="91.1456" damping="4.25092e-05" pos="-0.0160615 -0.00447562 0"/>
+          <joint name="x_input_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.304" pos="-0.0160615 -0.00447562 0" axis="1 0 0"/>
+          <joint name="x_input_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.04" pos="-0.0160615 -0.00447562 0" axis="0 1 0"/>
+          <joint name="x_input_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.8542" pos="-0.0160615 -0.00447562 0"/>
+          <joint name="x_input_hinge_rx" stiffness="830.918" damping="0.000386526" pos="-0.0160615 -0.00447562 0" axis="1 0 0"/>
+          <joint name="x_input_hinge_ry" stiffness="4587.63" damping="0.00213407" pos="-0.0160615 -0.00447562 0" axis="0 1 0"/>
+          <joint name="x_input_hinge_rz" stiffness="91.1456" damping="4.2399e-05" pos="-0.0160615 -0.00447562 0"/>
         </body>
       </body>
       <body name="y_stack" pos="0.027 -0.065021 0">
         <inertial pos="0 0 0" quat="0.707107 0 0 0.707107" mass="0.00132768" diaginertia="2.16102e-08 1.6801e-08 1.31573e-08"/>
-        <joint name="y_piezo_extension" type="slide" stiffness="200000000" damping="93.2776" pos="0 -0.000274488 0" axis="0 1 0"/>
+        <joint name="y_piezo_extension" type="slide" stiffness="200000000" damping="93.0358" pos="0 -0.000274488 0" axis="0 1 0"/>
         <geom name="y_stack_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.25 0.25 0.3 1" mesh="y_stack_mesh0"/>
         <geom name="y_input_hinge_geom0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="y_input_hinge_mesh0"/>
         <site name="y_input_hinge_centre" size="0.0002" pos="0 0.00272551 0" group="3"/>
         <body name="y_lever__loop1" pos="-0.00447562 0.018787 0">
           <inertial pos="0 0 0" quat="0.00745122 0.707068 -0.00745122 0.707068" mass="0.02711" diaginertia="8.87288e-06 7.59184e-06 2.02132e-06"/>
-          <joint name="y_input_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.71" pos="0.00447562 -0.0160615 0" axis="0 1 0"/>
-          <joint name="y_input_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.1025" pos="0.00447562 -0.0160615 0" axis="-1 0 0"/>
-          <joint name="y_input_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.9759" pos="0.00447562 -0.0160615 0"/>
-          <joint name="y_input_hinge_rx" stiffness="830.918" damping="0.00038753" pos="0.00447562 -0.0160615 0" axis="0 1 0"/>
-          <joint name="y_input_hinge_ry" stiffness="4587.63" damping="0.00213962" pos="0.00447562 -0.0160615 0" axis="-1 0 0"/>
-          <joint name="y_input_hinge_rz" stiffness="91.1456" damping="4.25092e-05" pos="0.00447562 -0.0160615 0"/>
+          <joint name="y_input_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.304" pos="0.00447562 -0.0160615 0" axis="0 1 0"/>
+          <joint name="y_input_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.04" pos="0.00447562 -0.0160615 0" axis="-1 0 0"/>
+          <joint name="y_input_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.8542" pos="0.00447562 -0.0160615 0"/>
+          <joint name="y_input_hinge_rx" stiffness="830.918" damping="0.000386526" pos="0.00447562 -0.0160615 0" axis="0 1 0"/>
+          <joint name="y_input_hinge_ry" stiffness="4587.63" damping="0.00213407" pos="0.00447562 -0.0160615 0" axis="-1 0 0"/>
+          <joint name="y_input_hinge_rz" stiffness="91.1456" damping="4.2399e-05" pos="0.00447562 -0.0160615 0"/>
         </body>
       </body>
       <body name="x_lever" pos="-0.046234 -0.0225244 0">
         <inertial pos="0 0 0" quat="0.505241 0.494703 -0.505241 0.494703" mass="0.02711" diaginertia="8.87288e-06 7.59184e-06 2.02132e-06"/>
-        <joint name="x_pivot_x" type="slide" stiffness="3.36008e+08" damping="156.71" pos="-0.0160615 -0.0224756 0" axis="1 0 0"/>
-        <joint name="x_pivot_y" type="slide" stiffness="5.16791e+07" damping="24.1025" pos="-0.0160615 -0.0224756 0" axis="0 1 0"/>
-        <joint name="x_pivot_z" type="slide" stiffness="1.00723e+08" damping="46.9759" pos="-0.0160615 -0.0224756 0"/>
-        <joint name="x_pivot_rx" stiffness="830.918" damping="0.00038753" pos="-0.0160615 -0.0224756 0" axis="1 0 0"/>
-        <joint name="x_pivot_ry" stiffness="4587.63" damping="0.00213962" pos="-0.0160615 -0.0224756 0" axis="0 1 0"/>
-        <joint name="x_pivot_rz" stiffness="91.1456" damping="4.25092e-05" pos="-0.0160615 -0.0224756 0"/>
+        <joint name="x_pivot_x" type="slide" stiffness="3.36008e+08" damping="156.304" pos="-0.0160615 -0.0224756 0" axis="1 0 0"/>
+        <joint name="x_pivot_y" type="slide" stiffness="5.16791e+07" damping="24.04" pos="-0.0160615 -0.0224756 0" axis="0 1 0"/>
+        <joint name="x_pivot_z" type="slide" stiffness="1.00723e+08" damping="46.8542" pos="-0.0160615 -0.0224756 0"/>
+        <joint name="x_pivot_rx" stiffness="830.918" damping="0.000386526" pos="-0.0160615 -0.0224756 0" axis="1 0 0"/>
+        <joint name="x_pivot_ry" stiffness="4587.63" damping="0.00213407" pos="-0.0160615 -0.0224756 0" axis="0 1 0"/>
+        <joint name="x_pivot_rz" stiffness="91.1456" damping="4.2399e-05" pos="-0.0160615 -0.0224756 0"/>
         <geom name="x_lever_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.35 0.55 0.85 1" mesh="x_lever_mesh0"/>
         <geom name="x_output_hinge_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="x_output_hinge_mesh0"/>
         <site name="x_output_hinge_centre" size="0.0002" pos="0.0162365 0.0225244 0" group="3"/>
         <body name="x_drive_bar" pos="0.0203947 0.0225244 0">
           <inertial pos="0 0 0" quat="0.707107 0.707107 0 0" mass="0.00195012" diaginertia="5.53145e-08 4.02154e-08 3.81522e-08"/>
-          <joint name="x_output_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.71" pos="-0.0041582 0 0" axis="1 0 0"/>
-          <joint name="x_output_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.1025" pos="-0.0041582 0 0" axis="0 1 0"/>
-          <joint name="x_output_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.9759" pos="-0.0041582 0 0"/>
-          <joint name="x_output_hinge_rx" stiffness="830.918" damping="0.00038753" pos="-0.0041582 0 0" axis="1 0 0"/>
-          <joint name="x_output_hinge_ry" stiffness="4587.63" damping="0.00213962" pos="-0.0041582 0 0" axis="0 1 0"/>
-          <joint name="x_output_hinge_rz" stiffness="91.1456" damping="4.25092e-05" pos="-0.0041582 0 0"/>
+          <joint name="x_output_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.304" pos="-0.0041582 0 0" axis="1 0 0"/>
+          <joint name="x_output_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.04" pos="-0.0041582 0 0" axis="0 1 0"/>
+          <joint name="x_output_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.8542" pos="-0.0041582 0 0"/>
+          <joint name="x_output_hinge_rx" stiffness="830.918" damping="0.000386526" pos="-0.0041582 0 0" axis="1 0 0"/>
+          <joint name="x_output_hinge_ry" stiffness="4587.63" damping="0.00213407" pos="-0.0041582 0 0" axis="0 1 0"/>
+          <joint name="x_output_hinge_rz" stiffness="91.1456" damping="4.2399e-05" pos="-0.0041582 0 0"/>
           <geom name="x_drive_bar_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.45 0.7 0.6 1" mesh="x_drive_bar_mesh0"/>
           <geom name="x_drive_pair_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="x_drive_pair_mesh0"/>
           <geom name="x_drive_pair_geom1" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="x_drive_pair_mesh1"/>
           <site name="x_drive_pair_centre" size="0.0002" pos="0.0048418 0 0" group="3"/>
           <body name="platform" pos="0.0258393 0 0.000640754">
             <inertial pos="0 0 0" quat="0.5 0.5 -0.5 0.5" mass="0.0249971" diaginertia="5.19161e-06 3.10195e-06 3.10195e-06"/>
-            <joint name="x_drive_pair_x" type="slide" stiffness="2.0736e+08" damping="96.7102" pos="-0.0209975 0 -0.000640754" axis="1 0 0"/>
-            <joint name="x_drive_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17646" pos="-0.0209975 0 -0.000640754" axis="0 1 0"/>
-            <joint name="x_drive_pair_z" type="slide" stiffness="6.07786e+07" damping="28.3464" pos="-0.0209975 0 -0.000640754"/>
-            <joint name="x_drive_pair_rx" stiffness="1565.35" damping="0.000730061" pos="-0.0209975 0 -0.000640754" axis="1 0 0"/>
-            <joint name="x_drive_pair_ry" stiffness="2831.16" damping="0.00132042" pos="-0.0209975 0 -0.000640754" axis="0 1 0"/>
-            <joint name="x_drive_pair_rz" stiffness="5191.87" damping="0.00242143" pos="-0.0209975 0 -0.000640754"/>
+            <joint name="x_drive_pair_x" type="slide" stiffness="2.0736e+08" damping="96.4596" pos="-0.0209975 0 -0.000640754" axis="1 0 0"/>
+            <joint name="x_drive_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17341" pos="-0.0209975 0 -0.000640754" axis="0 1 0"/>
+            <joint name="x_drive_pair_z" type="slide" stiffness="6.07786e+07" damping="28.2729" pos="-0.0209975 0 -0.000640754"/>
+            <joint name="x_drive_pair_rx" stiffness="1565.35" damping="0.000728169" pos="-0.0209975 0 -0.000640754" axis="1 0 0"/>
+            <joint name="x_drive_pair_ry" stiffness="2831.16" damping="0.00131699" pos="-0.0209975 0 -0.000640754" axis="0 1 0"/>
+            <joint name="x_drive_pair_rz" stiffness="5191.87" damping="0.00241515" pos="-0.0209975 0 -0.000640754"/>
             <geom name="platform_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.82 0.84 0.88 1" mesh="platform_mesh0"/>
             <geom name="platform_geom1" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.82 0.84 0.88 1" mesh="platform_mesh1"/>
             <geom name="x_guide_pair_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="x_guide_pair_mesh0"/>
@@ -143,12 +143,12 @@
             <site name="y_sensor" size="0.0005" pos="0 0.005 0.0107592" group="3"/>
             <body name="x_guide_bar" pos="0.0257117 0 -0.000640754">
               <inertial pos="0 0 0" quat="0.707107 0.707107 0 0" mass="0.000849444" diaginertia="4.0138e-08 3.10219e-08 1.40794e-08"/>
-              <joint name="x_guide_pair_x" type="slide" stiffness="2.0736e+08" damping="96.7102" pos="-0.00471418 0 0" axis="1 0 0"/>
-              <joint name="x_guide_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17646" pos="-0.00471418 0 0" axis="0 1 0"/>
-              <joint name="x_guide_pair_z" type="slide" stiffness="6.07786e+07" damping="28.3464" pos="-0.00471418 0 0"/>
-              <joint name="x_guide_pair_rx" stiffness="1565.35" damping="0.000730061" pos="-0.00471418 0 0" axis="1 0 0"/>
-              <joint name="x_guide_pair_ry" stiffness="2831.16" damping="0.00132042" pos="-0.00471418 0 0" axis="0 1 0"/>
-              <joint name="x_guide_pair_rz" stiffness="5191.87" damping="0.00242143" pos="-0.00471418 0 0"/>
+              <joint name="x_guide_pair_x" type="slide" stiffness="2.0736e+08" damping="96.4596" pos="-0.00471418 0 0" axis="1 0 0"/>
+              <joint name="x_guide_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17341" pos="-0.00471418 0 0" axis="0 1 0"/>
+              <joint name="x_guide_pair_z" type="slide" stiffness="6.07786e+07" damping="28.2729" pos="-0.00471418 0 0"/>
+              <joint name="x_guide_pair_rx" stiffness="1565.35" damping="0.000728169" pos="-0.00471418 0 0" axis="1 0 0"/>
+              <joint name="x_guide_pair_ry" stiffness="2831.16" damping="0.00131699" pos="-0.00471418 0 0" axis="0 1 0"/>
+              <joint name="x_guide_pair_rz" stiffness="5191.87" damping="0.00241515" pos="-0.00471418 0 0"/>
               <geom name="x_guide_bar_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.45 0.7 0.6 1" mesh="x_guide_bar_mesh0"/>
               <geom name="x_guide_support_pos_geom0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="x_guide_support_pos_mesh0"/>
               <geom name="x_guide_support_pos_geom1" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="x_guide_support_pos_mesh1"/>
@@ -159,12 +159,12 @@
             </body>
             <body name="y_guide_bar" pos="0 0.0257117 -0.000640754">
               <inertial pos="0 0 0" quat="0.5 0.5 0.5 0.5" mass="0.000849444" diaginertia="4.0138e-08 3.10219e-08 1.40794e-08"/>
-              <joint name="y_guide_pair_x" type="slide" stiffness="2.0736e+08" damping="96.7102" pos="0 -0.00471418 0" axis="0 1 0"/>
-              <joint name="y_guide_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17646" pos="0 -0.00471418 0" axis="-1 0 0"/>
-              <joint name="y_guide_pair_z" type="slide" stiffness="6.07786e+07" damping="28.3464" pos="0 -0.00471418 0"/>
-              <joint name="y_guide_pair_rx" stiffness="1565.35" damping="0.000730061" pos="0 -0.00471418 0" axis="0 1 0"/>
-              <joint name="y_guide_pair_ry" stiffness="2831.16" damping="0.00132042" pos="0 -0.00471418 0" axis="-1 0 0"/>
-              <joint name="y_guide_pair_rz" stiffness="5191.87" damping="0.00242143" pos="0 -0.00471418 0"/>
+              <joint name="y_guide_pair_x" type="slide" stiffness="2.0736e+08" damping="96.4596" pos="0 -0.00471418 0" axis="0 1 0"/>
+              <joint name="y_guide_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17341" pos="0 -0.00471418 0" axis="-1 0 0"/>
+              <joint name="y_guide_pair_z" type="slide" stiffness="6.07786e+07" damping="28.2729" pos="0 -0.00471418 0"/>
+              <joint name="y_guide_pair_rx" stiffness="1565.35" damping="0.000728169" pos="0 -0.00471418 0" axis="0 1 0"/>
+              <joint name="y_guide_pair_ry" stiffness="2831.16" damping="0.00131699" pos="0 -0.00471418 0" axis="-1 0 0"/>
+              <joint name="y_guide_pair_rz" stiffness="5191.87" damping="0.00241515" pos="0 -0.00471418 0"/>
               <geom name="y_guide_bar_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.45 0.7 0.6 1" mesh="y_guide_bar_mesh0"/>
               <geom name="y_guide_support_pos_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="y_guide_support_pos_mesh0"/>
               <geom name="y_guide_support_pos_geom1" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="y_guide_support_pos_mesh1"/>
@@ -178,73 +178,73 @@
       </body>
       <body name="y_lever" pos="0.0225244 -0.046234 0">
         <inertial pos="0 0 0" quat="0.00745122 0.707068 -0.00745122 0.707068" mass="0.02711" diaginertia="8.87288e-06 7.59184e-06 2.02132e-06"/>
-        <joint name="y_pivot_x" type="slide" stiffness="3.36008e+08" damping="156.71" pos="0.0224756 -0.0160615 0" axis="0 1 0"/>
-        <joint name="y_pivot_y" type="slide" stiffness="5.16791e+07" damping="24.1025" pos="0.0224756 -0.0160615 0" axis="-1 0 0"/>
-        <joint name="y_pivot_z" type="slide" stiffness="1.00723e+08" damping="46.9759" pos="0.0224756 -0.0160615 0"/>
-        <joint name="y_pivot_rx" stiffness="830.918" damping="0.00038753" pos="0.0224756 -0.0160615 0" axis="0 1 0"/>
-        <joint name="y_pivot_ry" stiffness="4587.63" damping="0.00213962" pos="0.0224756 -0.0160615 0" axis="-1 0 0"/>
-        <joint name="y_pivot_rz" stiffness="91.1456" damping="4.25092e-05" pos="0.0224756 -0.0160615 0"/>
+        <joint name="y_pivot_x" type="slide" stiffness="3.36008e+08" damping="156.304" pos="0.0224756 -0.0160615 0" axis="0 1 0"/>
+        <joint name="y_pivot_y" type="slide" stiffness="5.16791e+07" damping="24.04" pos="0.0224756 -0.0160615 0" axis="-1 0 0"/>
+        <joint name="y_pivot_z" type="slide" stiffness="1.00723e+08" damping="46.8542" pos="0.0224756 -0.0160615 0"/>
+        <joint name="y_pivot_rx" stiffness="830.918" damping="0.000386526" pos="0.0224756 -0.0160615 0" axis="0 1 0"/>
+        <joint name="y_pivot_ry" stiffness="4587.63" damping="0.00213407" pos="0.0224756 -0.0160615 0" axis="-1 0 0"/>
+        <joint name="y_pivot_rz" stiffness="91.1456" damping="4.2399e-05" pos="0.0224756 -0.0160615 0"/>
         <geom name="y_lever_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.35 0.55 0.85 1" mesh="y_lever_mesh0"/>
         <geom name="y_output_hinge_geom0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="y_output_hinge_mesh0"/>
         <site name="y_output_hinge_centre" size="0.0002" pos="-0.0225244 0.0162365 0" group="3"/>
         <body name="y_drive_bar" pos="-0.0225244 0.0203947 0">
           <inertial pos="0 0 0" quat="0.5 0.5 0.5 0.5" mass="0.00195012" diaginertia="5.53145e-08 4.02154e-08 3.81522e-08"/>
-          <joint name="y_output_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.71" pos="0 -0.0041582 0" axis="0 1 0"/>
-          <joint name="y_output_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.1025" pos="0 -0.0041582 0" axis="-1 0 0"/>
-          <joint name="y_output_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.9759" pos="0 -0.0041582 0"/>
-          <joint name="y_output_hinge_rx" stiffness="830.918" damping="0.00038753" pos="0 -0.0041582 0" axis="0 1 0"/>
-          <joint name="y_output_hinge_ry" stiffness="4587.63" damping="0.00213962" pos="0 -0.0041582 0" axis="-1 0 0"/>
-          <joint name="y_output_hinge_rz" stiffness="91.1456" damping="4.25092e-05" pos="0 -0.0041582 0"/>
+          <joint name="y_output_hinge_x" type="slide" stiffness="3.36008e+08" damping="156.304" pos="0 -0.0041582 0" axis="0 1 0"/>
+          <joint name="y_output_hinge_y" type="slide" stiffness="5.16791e+07" damping="24.04" pos="0 -0.0041582 0" axis="-1 0 0"/>
+          <joint name="y_output_hinge_z" type="slide" stiffness="1.00723e+08" damping="46.8542" pos="0 -0.0041582 0"/>
+          <joint name="y_output_hinge_rx" stiffness="830.918" damping="0.000386526" pos="0 -0.0041582 0" axis="0 1 0"/>
+          <joint name="y_output_hinge_ry" stiffness="4587.63" damping="0.00213407" pos="0 -0.0041582 0" axis="-1 0 0"/>
+          <joint name="y_output_hinge_rz" stiffness="91.1456" damping="4.2399e-05" pos="0 -0.0041582 0"/>
           <geom name="y_drive_bar_geom0" quat="1 0 0 0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.45 0.7 0.6 1" mesh="y_drive_bar_mesh0"/>
           <geom name="y_drive_pair_geom0" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="y_drive_pair_mesh0"/>
           <geom name="y_drive_pair_geom1" type="mesh" contype="0" conaffinity="0" group="2" rgba="0.95 0.6 0.2 1" mesh="y_drive_pair_mesh1"/>
           <site name="y_drive_pair_centre" size="0.0002" pos="0 0.0048418 0" group="3"/>
           <body name="platform__loop1" pos="0 0.0258393 0.000640754">
             <inertial pos="0 0 0" quat="0.5 0.5 -0.5 0.5" mass="0.0249971" diaginertia="5.19161e-06 3.10195e-06 3.10195e-06"/>
-            <joint name="y_drive_pair_x" type="slide" stiffness="2.0736e+08" damping="96.7102" pos="0 -0.0209975 -0.000640754" axis="0 1 0"/>
-            <joint name="y_drive_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17646" pos="0 -0.0209975 -0.000640754" axis="-1 0 0"/>
-            <joint name="y_drive_pair_z" type="slide" stiffness="6.07786e+07" damping="28.3464" pos="0 -0.0209975 -0.000640754"/>
-            <joint name="y_drive_pair_rx" stiffness="1565.35" damping="0.000730061" pos="0 -0.0209975 -0.000640754" axis="0 1 0"/>
-            <joint name="y_drive_pair_ry" stiffness="2831.16" damping="0.00132042" pos="0 -0.0209975 -0.000640754" axis="-1 0 0"/>
-            <joint name="y_drive_pair_rz" stiffness="5191.87" damping="0.00242143" pos="0 -0.0209975 -0.000640754"/>
+            <joint name="y_drive_pair_x" type="slide" stiffness="2.0736e+08" damping="96.4596" pos="0 -0.0209975 -0.000640754" axis="0 1 0"/>
+            <joint name="y_drive_pair_y" type="slide" stiffness="2.52249e+06" damping="1.17341" pos="0 -0.0209975 -0.000640754" axis="-1 0 0"/>
+            <joint name="y_drive_pair_z" type="slide" stiffness="6.07786e+07" damping="28.2729" pos="0 -0.0209975 -0.000640754"/>
+            <joint name="y_drive_pair_rx" stiffness="1565.35" damping="0.000728169" pos="0 -0.0209975 -0.000640754" axis="0 1 0"/>
+            <joint name="y_drive_pair_ry" stiffness="2831.16" damping="0.00131699" pos="0 -0.0209975 -0.000640754" axis="-1 0 0"/>
+            <joint name="y_drive_pair_rz" stiffness="5191.87" damping="0.00241515" pos="0 -0.0209975 -0.000640754"/>
           </body>
         </body>
       </body>
       <body name="x_guide_bar__loop1" pos="0.0257117 0 0">
         <inertial pos="0 0 0" quat="0.707107 0.707107 0 0" mass="0.000849444" diaginertia="4.0138e-08 3.10219e-08 1.40794e-08"/>
-        <joint name="x_guide_support_pos_x" type="slide" stiffness="1.5552e+08" damping="72.5327" pos="0.000285815 0.011 0" axis="0 -1 0"/>
-        <joint name="x_guide_support_pos_y" type="slide" stiffness="1.08257e+06" damping="0.504897" pos="0.000285815 0.011 0" axis="1 0 0"/>
-        <joint name="x_guide_support_pos_z" type="slide" stiffness="4.34095e+07" damping="20.2457" pos="0.000285815 0.011 0" axis="0 0 -1"/>
-        <joint name="x_guide_support_pos_rx" stiffness="121.037" damping="5.645e-05" pos="0.000285815 0.011 0" axis="0 -1 0"/>
-        <joint name="x_guide_support_pos_ry" stiffness="2123.37" damping="0.000990313" pos="0.000285815 0.011 0" axis="1 0 0"/>
-        <joint name="x_guide_support_pos_rz" stiffness="355.825" damping="0.000165953" pos="0.000285815 0.011 0" axis="0 0 -1"/>
+        <joint name="x_guide_support_pos_x" type="slide" stiffness="1.5552e+08" damping="72.3447" pos="0.000285815 0.011 0" axis="0 -1 0"/>
+        <joint name="x_guide_support_pos_y" type="slide" stiffness="1.08257e+06" damping="0.503588" pos="0.000285815 0.011 0" axis="1 0 0"/>
+        <joint name="x_guide_support_pos_z" type="slide" stiffness="4.34095e+07" damping="20.1932" pos="0.000285815 0.011 0" axis="0 0 -1"/>
+        <joint name="x_guide_support_pos_rx" stiffness="121.037" damping="5.63037e-05" pos="0.000285815 0.011 0" axis="0 -1 0"/>
+        <joint name="x_guide_support_pos_ry" stiffness="2123.37" damping="0.000987746" pos="0.000285815 0.011 0" axis="1 0 0"/>
+        <joint name="x_guide_support_pos_rz" stiffness="355.825" damping="0.000165522" pos="0.000285815 0.011 0" axis="0 0 -1"/>
       </body>
       <body name="x_guide_bar__loop2" pos="0.0257117 0 0">
         <inertial pos="0 0 0" quat="0.707107 0.707107 0 0" mass="0.000849444" diaginertia="4.0138e-08 3.10219e-08 1.40794e-08"/>
-        <joint name="x_guide_support_neg_x" type="slide" stiffness="1.5552e+08" damping="72.5327" pos="0.000285815 -0.011 0" axis="0 1 0"/>
-        <joint name="x_guide_support_neg_y" type="slide" stiffness="1.08257e+06" damping="0.504897" pos="0.000285815 -0.011 0" axis="-1 0 0"/>
-        <joint name="x_guide_support_neg_z" type="slide" stiffness="4.34095e+07" damping="20.2457" pos="0.000285815 -0.011 0" axis="0 0 -1"/>
-        <joint name="x_guide_support_neg_rx" stiffness="121.037" damping="5.645e-05" pos="0.000285815 -0.011 0" axis="0 1 0"/>
-        <joint name="x_guide_support_neg_ry" stiffness="2123.37" damping="0.000990313" pos="0.000285815 -0.011 0" axis="-1 0 0"/>
-        <joint name="x_guide_support_neg_rz" stiffness="355.825" damping="0.000165953" pos="0.000285815 -0.011 0" axis="0 0 -1"/>
+        <joint name="x_guide_support_neg_x" type="slide" stiffness="1.5552e+08" damping="72.3447" pos="0.000285815 -0.011 0" axis="0 1 0"/>
+        <joint name="x_guide_support_neg_y" type="slide" stiffness="1.08257e+06" damping="0.503588" pos="0.000285815 -0.011 0" axis="-1 0 0"/>
+        <joint name="x_guide_support_neg_z" type="slide" stiffness="4.34095e+07" damping="20.1932" pos="0.000285815 -0.011 0" axis="0 0 -1"/>
+        <joint name="x_guide_support_neg_rx" stiffness="121.037" damping="5.63037e-05" pos="0.000285815 -0.011 0" axis="0 1 0"/>
+        <joint name="x_guide_support_neg_ry" stiffness="2123.37" damping="0.000987746" pos="0.000285815 -0.011 0" axis="-1 0 0"/>
+        <joint name="x_guide_support_neg_rz" stiffness="355.825" damping="0.000165522" pos="0.000285815 -0.011 0" axis="0 0 -1"/>
       </body>
       <body name="y_guide_bar__loop1" pos="0 0.0257117 0">
         <inertial pos="0 0 0" quat="0.5 0.5 0.5 0.5" mass="0.000849444" diaginertia="4.0138e-08 3.10219e-08 1.40794e-08"/>
-        <joint name="y_guide_support_pos_x" type="slide" stiffness="1.5552e+08" damping="72.5327" pos="-0.011 0.000285815 0" axis="1 0 0"/>
-        <joint name="y_guide_support_pos_y" type="slide" stiffness="1.08257e+06" damping="0.504897" pos="-0.011 0.000285815 0" axis="0 1 0"/>
-        <joint name="y_guide_support_pos_z" type="slide" stiffness="4.34095e+07" damping="20.2457" pos="-0.011 0.000285815 0" axis="0 0 -1"/>
-        <joint name="y_guide_support_pos_rx" stiffness="121.037" damping="5.645e-05" pos="-0.011 0.000285815 0" axis="1 0 0"/>
-        <joint name="y_guide_support_pos_ry" stiffness="2123.37" damping="0.000990313" pos="-0.011 0.000285815 0" axis="0 1 0"/>
-        <joint name="y_guide_support_pos_rz" stiffness="355.825" damping="0.000165953" pos="-0.011 0.000285815 0" axis="0 0 -1"/>
+        <joint name="y_guide_support_pos_x" type="slide" stiffness="1.5552e+08" damping="72.3447" pos="-0.011 0.000285815 0" axis="1 0 0"/>
+        <joint name="y_guide_support_pos_y" type="slide" stiffness="1.08257e+06" damping="0.503588" pos="-0.011 0.000285815 0" axis="0 1 0"/>
+        <joint name="y_guide_support_pos_z" type="slide" stiffness="4.34095e+07" damping="20.1932" pos="-0.011 0.000285815 0" axis="0 0 -1"/>
+        <joint name="y_guide_support_pos_rx" stiffness="121.037" damping="5.63037e-05" pos="-0.011 0.000285815 0" axis="1 0 0"/>
+        <joint name="y_guide_support_pos_ry" stiffness="2123.37" damping="0.000987746" pos="-0.011 0.000285815 0" axis="0 1 0"/>
+        <joint name="y_guide_support_pos_rz" stiffness="355.825" damping="0.000165522" pos="-0.011 0.000285815 0" axis="0 0 -1"/>
       </body>
       <body name="y_guide_bar__loop2" pos="0 0.0257117 0">
         <inertial pos="0 0 0" quat="0.5 0.5 0.5 0.5" mass="0.000849444" diaginertia="4.0138e-08 3.10219e-08 1.40794e-08"/>
-        <joint name="y_guide_support_neg_x" type="slide" stiffness="1.5552e+08" damping="72.5327" pos="0.011 0.000285815 0" axis="-1 0 0"/>
-        <joint name="y_guide_support_neg_y" type="slide" stiffness="1.08257e+06" damping="0.504897" pos="0.011 0.000285815 0" axis="0 -1 0"/>
-        <joint name="y_guide_support_neg_z" type="slide" stiffness="4.34095e+07" damping="20.2457" pos="0.011 0.000285815 0" axis="0 0 -1"/>
-        <joint name="y_guide_support_neg_rx" stiffness="121.037" damping="5.645e-05" pos="0.011 0.000285815 0" axis="-1 0 0"/>
-        <joint name="y_guide_support_neg_ry" stiffness="2123.37" damping="0.000990313" pos="0.011 0.000285815 0" axis="0 -1 0"/>
-        <joint name="y_guide_support_neg_rz" stiffness="355.825" damping="0.000165953" pos="0.011 0.000285815 0" axis="0 0 -1"/>
+        <joint name="y_guide_support_neg_x" type="slide" stiffness="1.5552e+08" damping="72.3447" pos="0.011 0.000285815 0" axis="-1 0 0"/>
+        <joint name="y_guide_support_neg_y" type="slide" stiffness="1.08257e+06" damping="0.503588" pos="0.011 0.000285815 0" axis="0 -1 0"/>
+        <joint name="y_guide_support_neg_z" type="slide" stiffness="4.34095e+07" damping="20.1932" pos="0.011 0.000285815 0" axis="0 0 -1"/>
+        <joint name="y_guide_support_neg_rx" stiffness="121.037" damping="5.63037e-05" pos="0.011 0.000285815 0" axis="-1 0 0"/>
+        <joint name="y_guide_support_neg_ry" stiffness="2123.37" damping="0.000987746" pos="0.011 0.000285815 0" axis="0 -1 0"/>
+        <joint name="y_guide_support_neg_rz" stiffness="355.825" damping="0.000165522" pos="0.011 0.000285815 0" axis="0 0 -1"/>
       </body>
     </body>
   </worldbody>

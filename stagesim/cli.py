@@ -117,6 +117,62 @@ def _cmd_modes(args) -> int:
     return 0
 
 
+def _noise_config(args):
+    from stagesim.experiment import NoiseExperiment
+
+    return NoiseExperiment(peak=args.peak_v, resolution_hz=args.resolution_hz, averages=args.averages,
+                           seed=args.seed, analyser_rate_hz=args.analyser_rate_hz)
+
+
+def _cmd_sweep(args) -> int:
+    from stagesim.plots import bode_2x2, save_figure
+    from stagesim.stage import load_stage
+    from stagesim.sweep import check_band, model_sweep, noise_sweep, stage_plant
+    from stagesim.frf import write_csv
+
+    check_band(args.fmin_hz, args.fmax_hz, args.points)
+    stage = load_stage(_resolve(args.design))
+    if args.method == "model":
+        result = model_sweep(stage_plant(stage), args.fmin_hz, args.fmax_hz, args.points)
+    else:
+        result = noise_sweep(stage, _noise_config(args), args.fmin_hz, args.fmax_hz)
+        if result.warnings:
+            print(f"stagesim: warning: MuJoCo warnings during the noise run: {result.warnings}", file=sys.stderr)
+    if args.csv:
+        write_csv(result.frf, args.csv)
+    if args.plot:
+        save_figure(bode_2x2([(result.frf, args.method)], f"stage FRF r -> y ({args.method} method)"), args.plot)
+    if args.json:
+        print(json.dumps(result.to_json(full=args.full)))
+        return 0
+    s = result.summary
+    print(f"{args.method} sweep, {len(result.frf.frequency_hz)} points, "
+          f"{result.frf.frequency_hz[0]:.4g}-{result.frf.frequency_hz[-1]:.4g} Hz")
+    print(f"{'':28s}{'x':>10s}{'y':>10s}")
+    for label, attr, fmt in (("first resonance [Hz]", "resonance_hz", ".1f"), ("peak above DC [dB]", "peak_db", ".2f"),
+                             ("DC gain [dB]", "dc_gain_db", ".3f")):
+        print(f"{label:28s}" + "".join(f"{getattr(s.axes[k], attr):>10{fmt}}" for k in ("x", "y")))
+    print(f"cross-coupling, low frequency: G_yx/G_xx {s.cross_coupling_db['yx']:.1f} dB, "
+          f"G_xy/G_yy {s.cross_coupling_db['xy']:.1f} dB")
+    print(f"cross-coupling, band maximum:  G_yx/G_xx {s.cross_coupling_max_db['yx']:.1f} dB, "
+          f"G_xy/G_yy {s.cross_coupling_max_db['xy']:.1f} dB")
+    return 0
+
+
+def _sweep_args(p):
+    p.add_argument("--fmin-hz", type=float, default=10.0, help="lowest frequency [Hz] (default 10)")
+    p.add_argument("--fmax-hz", type=float, default=10e3, help="highest frequency [Hz] (default 10000)")
+    p.add_argument("--points", type=int, default=1000, help="log-spaced points, model method (default 1000)")
+    p.add_argument("--method", choices=("model", "noise"), default="model",
+                   help="model: linear model; noise: virtual noise experiment in MuJoCo (default model)")
+    g = p.add_argument_group("noise method")
+    g.add_argument("--peak-v", type=float, default=0.3, help="excitation peak [V] (default 0.3)")
+    g.add_argument("--resolution-hz", type=float, default=10.0, help="spectral resolution [Hz] (default 10)")
+    g.add_argument("--averages", type=int, default=8, help="Welch averages (default 8)")
+    g.add_argument("--analyser-rate-hz", type=float, default=50e3, help="analyser sampling rate [Hz] (default 50000)")
+    g.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="stagesim", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"stagesim {__version__}")
@@ -138,6 +194,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-n", type=int, default=10, help="number of modes (default 10)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("sweep", help="2x2 frequency response r -> y, resonance and cross-coupling")
+    p.add_argument("design", nargs="?", default=None, help="design TOML or MJCF .xml (default: models/yong2009.toml)")
+    _sweep_args(p)
+    p.add_argument("--csv", help="write the FRF as CSV (magnitude dB, phase deg per channel)")
+    p.add_argument("--plot", help="write Bode plots of the four channels (PNG, like Fig. 7)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--full", action="store_true", help="with --json: include the frequency, magnitude and phase arrays")
+    p.set_defaults(func=_cmd_sweep)
 
     from stagesim.cli_design import register as register_design
 

@@ -1,0 +1,255 @@
+"""The virtual identification experiment of Yong et al. 2009, Sec. III, run in MuJoCo.
+
+What the paper did with a two-channel signal analyser, done on the simulated stage:
+
+1. band-limited random noise, 10 Hz - 10 kHz, 300 mV peak, into one amplifier input at a time, on top of a
+   constant bias that keeps the stack inside its voltage range (mid-range by default);
+2. the stage simulated in the time domain by MuJoCo at the model's own timestep (the full nonlinear
+   model with its soft loop welds, gravity on), started at its static equilibrium under gravity and bias;
+3. the analyser samples the input r and both sensor outputs y at ``analyser_rate_hz``; each sensor adds
+   white noise (``sensor.noise_rms`` of the design, converted to volts by the sensor gain) and the analyser's
+   ADC quantises both channels (16 bit over +-10 V by default);
+4. the FRF is the H1 estimate G = S_ry / S_rr from Welch-averaged cross and auto spectra
+   (``scipy.signal.csd``/``welch``, Hann window, 50 % overlap), with the ordinary coherence
+   gamma^2 = |S_ry|^2 / (S_rr S_yy) (Bendat & Piersol, *Random Data*, 4th ed., Sec. 9.2).
+
+The noise is seeded: the same configuration gives the same FRF bit for bit. The excitation spectrum is
+shaped in the frequency domain over the whole record (a brick-wall band, then scaled to the peak), so it
+contains no energy outside the band and the first ``warmup_s`` of the record, where the start-up transient
+lives, is discarded before the spectra are taken.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from scipy import signal
+
+from stagesim.exceptions import InputError
+from stagesim.frf import FrequencyResponse
+
+__all__ = ["NoiseExperiment", "NoiseRun", "band_limited_noise", "quantise", "run_noise_experiment",
+           "static_equilibrium_state", "sensor_address"]
+
+
+@dataclass(frozen=True)
+class NoiseExperiment:
+    """Settings of the virtual noise experiment (defaults: the paper's Sec. III where it says, else ours).
+
+    Attributes
+    ----------
+    band_hz : (float, float)
+        Excitation band [Hz] (paper: 10 Hz - 10 kHz).
+    peak : float
+        Peak excitation amplitude [V] (paper: 300 mV).
+    analyser_rate_hz : float
+        Sampling rate of the analyser [Hz]; an integer number of physics steps per sample.
+    resolution_hz : float
+        Frequency resolution of the spectra [Hz] (Welch segment length = rate / resolution).
+    averages : int
+        Number of Welch segments (50 % overlap).
+    warmup_s : float
+        Discarded start of the record [s].
+    adc_bits, adc_range : int, float
+        Analyser ADC: bits over +-adc_range [V].
+    seed : int
+        Seed of the excitation and the sensor noise.
+    """
+
+    band_hz: tuple[float, float] = (10.0, 10e3)
+    peak: float = 0.3
+    analyser_rate_hz: float = 50e3
+    resolution_hz: float = 10.0
+    averages: int = 8
+    warmup_s: float = 0.02
+    adc_bits: int = 16
+    adc_range: float = 10.0
+    seed: int = 0
+    overlap: float = field(default=0.5, repr=False)
+
+    def validate(self, timestep: float) -> int:
+        """Physics steps per analyser sample; InputError naming the bad setting otherwise."""
+        lo, hi = self.band_hz
+        if not (0 < lo < hi):
+            raise InputError("band_hz", f"need 0 < low < high, got {lo!r} Hz .. {hi!r} Hz")
+        if hi >= 0.5 * self.analyser_rate_hz:
+            raise InputError("band_hz", f"upper edge {hi:g} Hz must be below the analyser's Nyquist frequency "
+                                        f"{0.5 * self.analyser_rate_hz:g} Hz")
+        if not self.peak > 0:
+            raise InputError("peak", f"must be > 0 V, got {self.peak!r} V")
+        if not self.resolution_hz > 0:
+            raise InputError("resolution_hz", f"must be > 0 Hz, got {self.resolution_hz!r} Hz")
+        if self.averages < 1:
+            raise InputError("averages", f"must be >= 1, got {self.averages!r}")
+        steps = 1.0 / (self.analyser_rate_hz * timestep)
+        if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
+            raise InputError("analyser_rate_hz", f"{self.analyser_rate_hz:g} Hz is not an integer fraction of the "
+                                                 f"physics rate {1 / timestep:g} Hz (timestep {timestep:g} s)")
+        nper = self.analyser_rate_hz / self.resolution_hz
+        if abs(nper - round(nper)) > 1e-9 * nper:
+            raise InputError("resolution_hz", f"{self.resolution_hz:g} Hz must divide the analyser rate "
+                                              f"{self.analyser_rate_hz:g} Hz")
+        return int(round(steps))
+
+    @property
+    def segment(self) -> int:
+        """Welch segment length [samples]."""
+        return int(round(self.analyser_rate_hz / self.resolution_hz))
+
+    def record_samples(self) -> int:
+        """Analyser samples kept for the spectra."""
+        hop = int(self.segment * (1 - self.overlap))
+        return self.segment + (self.averages - 1) * hop
+
+    def duration(self) -> float:
+        """Simulated time per excited axis [s]."""
+        return self.warmup_s + self.record_samples() / self.analyser_rate_hz
+
+
+def band_limited_noise(n: int, dt: float, band_hz: tuple[float, float], peak: float,
+                       rng: np.random.Generator) -> np.ndarray:
+    """(n,) Gaussian noise with a flat spectrum inside `band_hz` and none outside, scaled to max |x| = peak."""
+    spectrum = np.fft.rfft(rng.standard_normal(n))
+    f = np.fft.rfftfreq(n, dt)
+    spectrum[(f < band_hz[0]) | (f > band_hz[1])] = 0.0
+    x = np.fft.irfft(spectrum, n)
+    return x * (peak / np.max(np.abs(x)))
+
+
+def quantise(x: np.ndarray, bits: int, full_range: float) -> np.ndarray:
+    """Mid-tread ADC: round to the nearest of 2^bits levels spanning +-full_range [V], saturating."""
+    lsb = 2.0 * full_range / 2 ** bits
+    top = (2 ** (bits - 1) - 1) * lsb
+    return np.clip(np.round(x / lsb) * lsb, -top - lsb, top)
+
+
+def sensor_address(model: mujoco.MjModel, name: str) -> int:
+    """Index in ``sensordata`` of the first component of sensor `name`."""
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+    if sid < 0:
+        raise InputError("sensor", f"model has no sensor {name!r}")
+    return int(model.sensor_adr[sid])
+
+
+def static_equilibrium_state(model: mujoco.MjModel, linear, ctrl: np.ndarray) -> np.ndarray:
+    """Full physics state at the linear static equilibrium under gravity and the constant `ctrl`.
+
+    q = T (T^T K T)^-1 T^T (B u - qfrc_bias(qpos0)): the loop welds hold to first order, so the
+    simulation starts without the gravity sag transient.
+    """
+    data = mujoco.MjData(model)
+    data.ctrl[:] = ctrl
+    mujoco.mj_forward(model, data)
+    force = linear.actuation @ np.asarray(ctrl, dtype=float) - data.qfrc_bias
+    data.qpos[:] = model.qpos0 + linear.static_displacement(force)
+    mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    return state
+
+
+@dataclass(frozen=True)
+class NoiseRun:
+    """Outcome of :func:`run_noise_experiment`.
+
+    Attributes
+    ----------
+    frf : FrequencyResponse
+        H1 estimate with coherence, at the Welch bins inside the excitation band.
+    simulated_s : float
+        Simulated time per excited input [s].
+    steps : int
+        Physics steps per excited input.
+    warnings : dict
+        MuJoCo warnings raised (name -> count).
+    """
+
+    frf: FrequencyResponse
+    simulated_s: float
+    steps: int
+    warnings: dict
+
+
+def run_noise_experiment(model: mujoco.MjModel, initial_state: np.ndarray, to_ctrl, sensors: tuple[str, str],
+                         sensor_gain: float, noise_rms: float, config: NoiseExperiment = NoiseExperiment(),
+                         chunk: int = 10_000) -> NoiseRun:
+    """Excite each input in turn with band-limited noise and estimate the 2x2 FRF (module notes).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The stage (open loop, or with controller plugins).
+    initial_state : (nstate,) float
+        Full physics state to start each run from.
+    to_ctrl : callable
+        (nstep, 2) excitation r [V] (columns: input x, input y) -> (nstep, nu) ``ctrl``.
+    sensors : (str, str)
+        Names of the x and y displacement sensors; component 0 is the displacement [m].
+    sensor_gain : float
+        Sensor sensitivity [m/V].
+    noise_rms : float
+        Sensor noise, RMS [m].
+    """
+    h = model.opt.timestep
+    decim = config.validate(h)
+    n_samples = int(round(config.warmup_s * config.analyser_rate_hz)) + config.record_samples()
+    nstep = n_samples * decim
+    rng = np.random.default_rng(config.seed)
+    excitation = [band_limited_noise(nstep, h, config.band_hz, config.peak, rng) for _ in range(2)]
+    sensor_noise = rng.standard_normal((2, 2, n_samples)) * (noise_rms / sensor_gain)
+    adr = [sensor_address(model, s) for s in sensors]
+
+    # Both excitation runs at once, one per thread; rollout releases the GIL.
+    controls = []
+    for k in range(2):
+        r = np.zeros((nstep, 2))
+        r[:, k] = excitation[k]
+        controls.append(to_ctrl(r))
+    control = np.stack(controls)
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    state = np.tile(initial_state, (2, 1))
+    y = np.empty((2, 2, n_samples))
+    state_buf = np.empty((2, chunk, len(initial_state)))
+    sens_buf = np.empty((2, chunk, model.nsensordata))
+    for start in range(0, nstep, chunk):
+        stop = min(start + chunk, nstep)
+        n = stop - start
+        mujoco.rollout.rollout(model, datas, state, control[:, start:stop], nstep=n,
+                               state=state_buf[:, :n], sensordata=sens_buf[:, :n])
+        state = state_buf[:, n - 1].copy()
+        # sensordata[j] is evaluated at the start of step j, at the same time as ctrl[j] acts.
+        first = (-start) % decim
+        idx = np.arange(first, n, decim)
+        for o in range(2):
+            y[:, o, (start + idx) // decim] = sens_buf[:, idx, adr[o]]
+    warnings = {}
+    for d in datas:
+        for w in mujoco.mjtWarning.__members__.values():
+            if int(w) < int(mujoco.mjtWarning.mjNWARNING) and d.warning[int(w)].number:
+                warnings[w.name] = warnings.get(w.name, 0) + int(d.warning[int(w)].number)
+
+    skip = n_samples - config.record_samples()
+    fs, nper = config.analyser_rate_hz, config.segment
+    kwargs = dict(fs=fs, window="hann", nperseg=nper, noverlap=nper - int(nper * (1 - config.overlap)),
+                  detrend="constant")
+    freq = None
+    H = np.full((nper // 2 + 1, 2, 2), np.nan, dtype=complex)
+    coh = np.full((nper // 2 + 1, 2, 2), np.nan)
+    for i in range(2):
+        r_meas = quantise(excitation[i][::decim][skip:], config.adc_bits, config.adc_range)
+        freq, p_rr = signal.welch(r_meas, **kwargs)
+        for o in range(2):
+            y_meas = quantise(y[i, o, skip:] / sensor_gain + sensor_noise[i, o, skip:],
+                              config.adc_bits, config.adc_range)
+            _, p_ry = signal.csd(r_meas, y_meas, **kwargs)
+            _, p_yy = signal.welch(y_meas, **kwargs)
+            H[:, o, i] = p_ry / p_rr
+            coh[:, o, i] = np.abs(p_ry) ** 2 / (p_rr * p_yy)
+    keep = (freq >= config.band_hz[0]) & (freq <= config.band_hz[1])
+    frf = FrequencyResponse(freq[keep], H[keep], coh[keep], "noise")
+    return NoiseRun(frf=frf, simulated_s=nstep * h, steps=nstep, warnings=warnings)
+
