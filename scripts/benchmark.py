@@ -19,6 +19,8 @@ from stagesim.design import load_design
 from stagesim.modes import compute_modes
 from stagesim.stage import build_stage
 from stagesim.statics import compute_statics
+from stagesim.experiment import NoiseExperiment
+from stagesim.sweep import model_sweep, noise_sweep, stage_plant
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,6 +53,17 @@ def main(argv=None) -> int:
     data = mujoco.MjData(stage.model)
     nstep = 2000
     step_s = median_time(lambda: mujoco.mj_step(stage.model, data, nstep=nstep), max(3, args.repeats // 3)) / nstep
+    # Model-method 2x2 sweep at 1000 points, after the model is built (plant assembly included, as the
+    # CLI does it, and without it).
+    plant = stage_plant(stage)
+    sweep_s = median_time(lambda: model_sweep(stage_plant(stage), 10.0, 10e3, 1000), args.repeats)
+    sweep_only_s = median_time(lambda: model_sweep(plant, 10.0, 10e3, 1000), args.repeats)
+    # Noise method: a short run (one Welch segment at 50 Hz resolution, both inputs in parallel).
+    cfg = NoiseExperiment(resolution_hz=50.0, averages=1, warmup_s=0.0)
+    t0 = time.perf_counter()
+    noise = noise_sweep(stage, cfg)
+    noise_wall_s = time.perf_counter() - t0
+
     print(json.dumps({
         "stagesim_version": stagesim.__version__,
         "mujoco_version": mujoco.__version__,
@@ -63,6 +76,11 @@ def main(argv=None) -> int:
         "physics_step_us": step_s * 1e6,
         "simulated_s_per_wall_s": stage.model.opt.timestep / step_s,
         "dofs": stage.model.nv,
+        "sweep_model_1000_points_s": sweep_s,
+        "sweep_model_1000_points_prebuilt_plant_s": sweep_only_s,
+        "sweep_noise_simulated_s": 2 * noise.simulated_s,
+        "sweep_noise_wall_s": noise_wall_s,
+        "sweep_noise_simulated_s_per_wall_s": 2 * noise.simulated_s / noise_wall_s,
     }))
     return 0
 

@@ -1,0 +1,245 @@
+"""Frequency sweeps of the default stage: the plant r -> y, the model method, the noise experiment, CSV files.
+
+Targets are the paper's (Yong et al. 2009, Sec. III-IV, Fig. 7, Eq. (2); ../shared/reference/targets.md).
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from stagesim.cli import main
+from stagesim.exceptions import InputError
+from stagesim.experiment import NoiseExperiment, band_limited_noise, quantise
+from stagesim.frf import CHANNELS, FrequencyResponse, read_csv, summarize, write_csv
+from stagesim.sweep import low_frequency_coupling_db, model_sweep, noise_sweep, stage_plant
+
+from conftest import DEFAULT_TOML, DEFAULT_XML
+
+
+@pytest.fixture(scope="module")
+def plant(default_stage):
+    return stage_plant(default_stage)
+
+
+@pytest.fixture(scope="module")
+def model_result(plant):
+    return model_sweep(plant, 10.0, 10e3, 1000)
+
+
+@pytest.fixture(scope="module")
+def noise_result(default_stage):
+    # The CLI defaults: 10 Hz resolution, 8 Welch averages, 0.47 s simulated per input.
+    return noise_sweep(default_stage, NoiseExperiment())
+
+
+# ----------------------------------------------------------------------------------------------- plant
+
+def test_plant_dc_gain_is_about_0_db(plant):
+    # Fig. 7 / targets.md: plant DC gain 0 dB; acceptance +-1 dB. 25 um per 10 V at 2.5 um/V is 1 V/V.
+    dc = 20 * np.log10(np.abs(np.diag(plant.dc_gain())))
+    assert np.all(np.abs(dc) < 1.0)
+
+
+def test_plant_poles_are_the_structural_modes(plant, default_modes):
+    # The plant's poles are the damped modes of the same reduced matrices: |lambda| = omega_n exactly
+    # (stiffness-proportional damping keeps the undamped mode shapes), to eigen-solver round-off.
+    lam = plant.poles
+    wn = np.sort(np.abs(lam[lam.imag > 0]))[:10] / (2 * np.pi)
+    ref = np.array([m.frequency_hz for m in default_modes.modes[:10]])
+    np.testing.assert_allclose(wn, ref, rtol=1e-8)
+
+
+def test_first_mode_damping_matches_eq2(plant):
+    # Eq. (2): zeta = 137.6 / (2 sqrt(2.958e8)) = 0.0040003. The default damping is calibrated at the
+    # paper's omega_n (2737 Hz); zeta = beta omega / 2 scales with frequency, and our first modes sit at
+    # 2683 / 2734 Hz, so they have 0.0040003 x f / 2737.3: within 2.1 %.
+    lam = plant.poles
+    first = lam[lam.imag > 0][:2]
+    zeta = -first.real / np.abs(first)
+    assert zeta == pytest.approx(0.0040003, rel=0.021)
+
+
+def test_modal_frf_equals_direct_solution(plant):
+    # Eigenbasis evaluation vs (sI - A)^-1 B at each frequency: same system, round-off of a 88-state
+    # eigen-decomposition of a lightly damped model (~1e-9 observed).
+    f = np.geomspace(10, 10e3, 37)
+    np.testing.assert_allclose(plant.frequency_response(f), plant.frequency_response_direct(f), rtol=1e-6)
+
+
+def test_python_control_state_space_gives_the_same_frf(plant):
+    import control
+
+    f = np.array([50.0, 1000.0, 2700.0, 6000.0])
+    sys = plant.state_space()
+    ours = plant.frequency_response(f)
+    for (o, i) in CHANNELS.values():
+        theirs = np.array([control.evalfr(sys[o, i], 2j * np.pi * fk) for fk in f])
+        np.testing.assert_allclose(ours[:, o, i], theirs, rtol=1e-6)
+
+
+def test_plant_from_mjcf_equals_plant_from_toml(default_stage, plant):
+    # The committed MJCF keeps ~6 significant digits (see test_model); gains come from its custom data.
+    from stagesim.stage import load_stage
+
+    xml_plant = stage_plant(load_stage(DEFAULT_XML))
+    assert xml_plant.gains.source == "mjcf custom data"
+    np.testing.assert_allclose(xml_plant.dc_gain(), plant.dc_gain(), rtol=1e-4, atol=1e-6)
+
+
+# ------------------------------------------------------------------------------------- model method
+
+def test_model_sweep_meets_the_paper(model_result):
+    s = model_result.summary
+    for axis in "xy":
+        # 2.73 kHz (Sec. IV) +-5 %.
+        assert s.axes[axis].resonance_hz == pytest.approx(2730.0, rel=0.05)
+        # Dynamic range 39 dB (Sec. IV); acceptance 35-45 dB.
+        assert 35.0 <= s.axes[axis].peak_db <= 45.0
+        assert abs(s.axes[axis].dc_gain_db) <= 1.0
+    # Fig. 7: G_yx -35 dB, G_xy -40 dB at low frequency; acceptance within 5 dB.
+    assert s.cross_coupling_db["yx"] == pytest.approx(-35.0, abs=5.0)
+    assert s.cross_coupling_db["xy"] == pytest.approx(-40.0, abs=5.0)
+
+
+def test_resonance_is_refined_to_the_continuous_peak(plant, model_result):
+    # The refined resonance must be a maximum of |G_xx| to far better than the 0.7 % grid spacing.
+    fr = model_result.summary.axes["x"].resonance_hz
+    g = np.abs(plant.frequency_response(fr * np.array([1 - 1e-4, 1.0, 1 + 1e-4]))[:, 0, 0])
+    assert g[1] >= g[0] and g[1] >= g[2]
+
+
+def test_coupling_comes_from_the_sensor_misalignment(default_design):
+    # Without the calibrated y-sensor angle the measured G_yx falls to the mechanism's own coupling,
+    # well below -35 dB: the coupling is from an explicit, physical design parameter.
+    from stagesim.design import replace_key
+    from stagesim.stage import build_stage
+
+    aligned = replace_key(default_design, "axes.y.sensor_misalignment", 0.0)
+    got = low_frequency_coupling_db(stage_plant(build_stage(aligned)))
+    assert got["yx"] < -40.0
+
+
+def test_summary_needs_four_channels(model_result):
+    frf = model_result.frf
+    partial = frf.response.copy()
+    partial[:, 1, 0] = np.nan
+    with pytest.raises(InputError, match="missing yx"):
+        summarize(FrequencyResponse(frf.frequency_hz, partial))
+
+
+# ------------------------------------------------------------------------------------- noise method
+
+@pytest.mark.slow
+def test_noise_method_matches_model_method(noise_result, plant, model_result):
+    frf = noise_result.frf
+    assert noise_result.warnings == {}
+    for axis, i in (("x", 0), ("y", 1)):
+        fr_model = model_result.summary.axes[axis].resonance_hz
+        # Acceptance: resonance within 1 % (bins are 10 Hz = 0.37 % apart).
+        assert noise_result.summary.axes[axis].resonance_hz == pytest.approx(fr_model, rel=0.01)
+        band = (frf.frequency_hz >= 10.0) & (frf.frequency_hz <= 0.8 * fr_model)
+        model = plant.frequency_response(frf.frequency_hz[band])[:, i, i]
+        err_db = 20 * np.log10(np.abs(frf.response[band, i, i]) / np.abs(model))
+        # Acceptance: within 1 dB and coherence > 0.9 from 10 Hz to 0.8 x the first resonance.
+        assert np.max(np.abs(err_db)) < 1.0
+        assert np.min(frf.coherence[band, i, i]) > 0.9
+
+
+def test_noise_experiment_is_deterministic(default_stage):
+    # Seeded: two short runs give identical FRFs bit for bit; another seed does not.
+    cfg = NoiseExperiment(resolution_hz=100.0, averages=1, warmup_s=0.002)
+    a = noise_sweep(default_stage, cfg)
+    b = noise_sweep(default_stage, cfg)
+    np.testing.assert_array_equal(a.frf.response, b.frf.response)
+    c = noise_sweep(default_stage, NoiseExperiment(resolution_hz=100.0, averages=1, warmup_s=0.002, seed=1))
+    assert not np.array_equal(a.frf.response, c.frf.response)
+
+
+def test_excitation_is_band_limited_and_scaled():
+    rng = np.random.default_rng(3)
+    x = band_limited_noise(100_000, 1e-6, (10.0, 10e3), 0.3, rng)
+    assert np.max(np.abs(x)) == pytest.approx(0.3, rel=1e-12)
+    spec = np.abs(np.fft.rfft(x))
+    f = np.fft.rfftfreq(len(x), 1e-6)
+    assert np.max(spec[f > 10e3]) < 1e-9 * np.max(spec)
+
+
+def test_quantiser_is_16_bit_mid_tread():
+    lsb = 20.0 / 2**16
+    assert quantise(np.array([0.4 * lsb, 0.6 * lsb]), 16, 10.0).tolist() == [0.0, lsb]
+    assert quantise(np.array([50.0]), 16, 10.0)[0] == pytest.approx(10.0 - lsb)
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"band_hz": (100.0, 10.0)}, "band_hz"),
+    ({"band_hz": (10.0, 40e3)}, "band_hz"),
+    ({"analyser_rate_hz": 33e3}, "analyser_rate_hz"),
+    ({"resolution_hz": 7.0}, "resolution_hz"),
+    ({"averages": 0}, "averages"),
+    ({"peak": 0.0}, "peak"),
+])
+def test_bad_noise_settings_name_the_key(kwargs, key):
+    with pytest.raises(InputError) as err:
+        NoiseExperiment(**kwargs).validate(1e-6)
+    assert err.value.key == key
+
+
+# ------------------------------------------------------------------------------------------ CSV files
+
+def test_csv_round_trip(model_result, tmp_path):
+    path = tmp_path / "frf.csv"
+    write_csv(model_result.frf, path)
+    back = read_csv(path)
+    np.testing.assert_allclose(back.response, model_result.frf.response, rtol=1e-12)
+    np.testing.assert_array_equal(back.frequency_hz, model_result.frf.frequency_hz)
+
+
+@pytest.mark.parametrize("text, key", [
+    ("f,g_xx_mag_db,g_xx_phase_deg\n1,0,0\n2,0,0\n", "frequency_hz"),
+    ("frequency_hz,g_xx_mag_db\n1,0\n2,0\n", "g_xx_phase_deg"),
+    ("frequency_hz,g_xx_mag_db,g_xx_phase_deg\n1,0,0\n2,abc,0\n", "g_xx_mag_db"),
+    ("frequency_hz,g_xx_mag_db,g_xx_phase_deg\n1,0,0\n2,,0\n", "g_xx_mag_db"),
+    ("frequency_hz,g_xx_mag_db,g_xx_phase_deg\n2,0,0\n1,0,0\n", "frequency_hz"),
+    ("frequency_hz,g_xx_mag_db,g_xx_phase_deg\n-1,0,0\n1,0,0\n", "frequency_hz"),
+    ("frequency_hz,other\n1,0\n2,0\n", "csv"),
+])
+def test_bad_csv_names_the_column(tmp_path, text, key):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        read_csv(path)
+    assert err.value.key == key
+
+
+# ------------------------------------------------------------------------------------------------ CLI
+
+def test_cli_sweep_json_csv_and_plot(tmp_path, capsys):
+    csv_path, png = tmp_path / "frf.csv", tmp_path / "frf.png"
+    code = main(["sweep", str(DEFAULT_TOML), "--points", "200", "--json", "--full", "--csv", str(csv_path),
+                 "--plot", str(png)])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0
+    for key in ("resonance_hz", "peak_db", "dc_gain_db"):
+        assert set(data[key]) == {"x", "y"}
+    for key in ("cross_coupling_db", "cross_coupling_max_db"):
+        assert set(data[key]) == {"yx", "xy"}
+    assert len(data["frequency_hz"]) == 200
+    assert set(data["magnitude_db"]) == set(CHANNELS)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(read_csv(csv_path).frequency_hz) == 200
+
+
+@pytest.mark.parametrize("args", [
+    ["--fmin-hz", "100", "--fmax-hz", "50"],
+    ["--fmin-hz", "0"],
+    ["--fmin-hz", "-5"],
+    ["--points", "1"],
+    ["--method", "chirp"],
+    ["--fmax-hz", "nan"],
+])
+def test_cli_sweep_bad_input_exits_2(args, capsys):
+    code = main(["sweep", str(DEFAULT_TOML), *args, "--json"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
