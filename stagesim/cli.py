@@ -159,6 +159,74 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_identify(args) -> int:
+    import numpy as np
+
+    from stagesim.frf import channel_index, read_csv
+    from stagesim.identify import fit_second_order, subspace_fit
+
+    check_channels = args.channel or ["xx", "yy"]
+    for ch in check_channels:
+        channel_index(ch)
+    if args.order < 1:
+        raise InputError("--order", f"model order must be >= 1, got {args.order} (-)")
+    from stagesim.sweep import check_band
+
+    check_band(args.fmin_hz, args.fmax_hz, args.points)
+    if args.csv:
+        if args.design:
+            raise InputError("--csv", "give either a design/MJCF file or --csv, not both")
+        frf = read_csv(args.csv).band(args.fmin_hz, args.fmax_hz)
+        source = {"source": "csv", "csv": args.csv}
+    else:
+        from stagesim.stage import load_stage
+        from stagesim.sweep import model_sweep, noise_sweep, stage_plant
+
+        stage = load_stage(_resolve(args.design))
+        if args.method == "model":
+            frf = model_sweep(stage_plant(stage), args.fmin_hz, args.fmax_hz, args.points).frf
+        else:
+            frf = noise_sweep(stage, _noise_config(args), args.fmin_hz, args.fmax_hz).frf
+        source = {"source": f"{args.method} sweep", "design": str(_resolve(args.design))}
+    out = {**source, "fmin_hz": float(frf.frequency_hz[0]) if len(frf.frequency_hz) else None,
+           "fmax_hz": float(frf.frequency_hz[-1]) if len(frf.frequency_hz) else None,
+           "points": int(len(frf.frequency_hz)), "order": args.order, "feedthrough": args.feedthrough,
+           "channels": {}}
+    for ch in check_channels:
+        g = frf.channel(ch)
+        if not np.all(np.isfinite(g)):
+            raise InputError("--channel", f"channel {ch!r} is not in the data (available: "
+                                          f"{', '.join(frf.available()) or 'none'})")
+        so = fit_second_order(frf.frequency_hz, g)
+        ss = subspace_fit(frf.frequency_hz, g, args.order)
+        so_json = so.to_json()
+        ss_json = ss.to_json()
+        zd = so.zeros_with_feedthrough(args.feedthrough)
+        so_json["zeros_with_feedthrough_rad_per_s"] = [[float(z.real), float(z.imag)] for z in zd]
+        zd = ss.zeros_with_feedthrough(args.feedthrough)
+        ss_json["zeros_with_feedthrough_rad_per_s"] = [[float(z.real), float(z.imag)] for z in np.ravel(zd)]
+        out["channels"][ch] = {"second_order": so_json, "subspace": ss_json}
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"identified from {out['source']}: {out['points']} points, {out['fmin_hz']:.4g}-{out['fmax_hz']:.4g} Hz")
+    for ch, fits in out["channels"].items():
+        so, ss = fits["second_order"], fits["subspace"]
+        num, den = so["numerator"], so["denominator"]
+        print(f"\nG_{ch}: second-order fit (Eq. 2 form), relative RMS error {so['fit_error_relative_rms']:.3g}")
+        print(f"  G(s) = ({num[0]:.4g} s^2 + {num[1]:.4g} s + {num[2]:.4g}) / (s^2 + {den[1]:.4g} s + {den[2]:.4g})")
+        print(f"  f_n = {so['natural_frequency_hz']:.1f} Hz, zeta = {so['damping_ratio']:.5f}, DC gain {so['dc_gain']:.4f}")
+        fmt = lambda zs: ", ".join(f"{re:.4g}{im:+.4g}i" for re, im in zs)  # noqa: E731
+        print(f"  poles: {fmt(so['poles_rad_per_s'])} rad/s")
+        print(f"  zeros: {fmt(so['zeros_rad_per_s'])} rad/s")
+        print(f"  zeros of G + D (D = {args.feedthrough:g}): {fmt(so['zeros_with_feedthrough_rad_per_s'])} rad/s")
+        print(f"G_{ch}: subspace fit, order {ss['order']}, relative RMS error {ss['fit_error_relative_rms']:.3g}")
+        print(f"  poles: {fmt(ss['poles_rad_per_s'])} rad/s")
+        print("  modes: " + ", ".join(f"{fn:.1f} Hz (zeta {z:.5f})"
+                                      for fn, z in zip(ss["natural_frequencies_hz"], ss["damping_ratios"])))
+    return 0
+
+
 def _sweep_args(p):
     p.add_argument("--fmin-hz", type=float, default=10.0, help="lowest frequency [Hz] (default 10)")
     p.add_argument("--fmax-hz", type=float, default=10e3, help="highest frequency [Hz] (default 10000)")
@@ -203,6 +271,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--full", action="store_true", help="with --json: include the frequency, magnitude and phase arrays")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("identify", help="fit transfer functions (Eq. 2 form, subspace) to an FRF")
+    p.add_argument("design", nargs="?", default=None,
+                   help="design TOML or MJCF .xml to sweep (default: models/yong2009.toml); or use --csv")
+    p.add_argument("--csv", help="fit an FRF CSV instead (frequency_hz, g_<ch>_mag_db, g_<ch>_phase_deg)")
+    p.add_argument("--channel", action="append", choices=("xx", "yx", "xy", "yy"),
+                   help="channel to fit (repeatable; default xx and yy)")
+    p.add_argument("--order", type=int, default=2, help="subspace model order (default 2)")
+    p.add_argument("--feedthrough", type=float, default=-4.0,
+                   help="feedthrough D for the zeros of G + D (default -4, Table II)")
+    _sweep_args(p)
+    p.set_defaults(points=500)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_identify)
 
     from stagesim.cli_design import register as register_design
 

@@ -5,9 +5,10 @@ stored at ``response[:, 1, 0]`` (index order: frequency, output, input).
 
 Summary definitions (docs/cli.md, "sweep"):
 
-* **first resonance** of axis i: the lowest-frequency peak of |G_ii| that stands at least
-  ``PEAK_PROMINENCE_DB`` above its surroundings, refined between grid points (by the continuous model when
-  one is given, else by a parabola through the three points around the peak in (log f, dB));
+* **resonance** of axis i: the dominant resonance, the highest peak of |G_ii| in the band among those that
+  stand at least ``PEAK_PROMINENCE_DB`` above their surroundings (the paper's "first dominant mode"),
+  refined between grid points (by the continuous model when one is given, else by a parabola through the
+  three points around the peak in (log f, dB));
 * **DC gain**: G_ii(0) when the exact zero-frequency gain is known (model method), else the power mean of
   |G_ii| over the low-frequency band f <= ``LOW_BAND_FRACTION`` x the first resonance;
 * **peak**: |G_ii| at the resonance over the DC gain [dB] (the paper's "dynamic range", Sec. IV);
@@ -131,16 +132,13 @@ def _db(x):
     return 20.0 * np.log10(np.abs(x))
 
 
-def _first_peak(f: np.ndarray, mag_db: np.ndarray) -> int:
-    peaks, _ = find_peaks(mag_db, prominence=PEAK_PROMINENCE_DB)
+def _dominant_peak(f: np.ndarray, mag_db: np.ndarray) -> int:
+    """Index of the highest peak of |G| that stands PEAK_PROMINENCE_DB above its surroundings."""
+    peaks, props = find_peaks(mag_db, prominence=PEAK_PROMINENCE_DB)
     if len(peaks) == 0:
-        # A peak at the band edge has no prominence to the right; take the maximum if it is interior.
-        k = int(np.argmax(mag_db))
-        if 0 < k < len(f) - 1:
-            return k
         raise AnalysisError(f"no resonance found between {f[0]:.4g} and {f[-1]:.4g} Hz "
                             f"(no peak {PEAK_PROMINENCE_DB:g} dB above its surroundings)")
-    return int(peaks[0])
+    return int(peaks[np.argmax(mag_db[peaks])])
 
 
 def _parabolic_peak(f: np.ndarray, mag_db: np.ndarray, k: int) -> tuple[float, float]:
@@ -194,7 +192,7 @@ def summarize(frf: FrequencyResponse, dc_gain: np.ndarray | None = None,
     for i, axis in enumerate(("x", "y")):
         g = frf.response[:, i, i]
         mag = _db(g)
-        k = _first_peak(f, mag)
+        k = _dominant_peak(f, mag)
         if continuous is not None:
             lo, hi = f[max(k - 1, 0)], f[min(k + 1, len(f) - 1)]
             fr, peak = _refine_continuous(lambda x: continuous(np.array([x]))[0, i, i], lo, hi)
