@@ -1,11 +1,13 @@
-# Build of stagesim's compiled parts. The package itself is pure Python; the MuJoCo engine plugins
-# (added under stagesim/plugins/) link the exact libmujoco of the pinned wheel, found here.
+# Build of stagesim's compiled parts: the MuJoCo engine plugins under stagesim/plugins/. They link the
+# exact libmujoco of the pinned wheel (mujoco-core, a build requirement), found here without importing
+# mujoco (importing it would run the mujoco.plugins entry points, stagesim's own included).
 cmake_minimum_required(VERSION 3.20)
-project(stagesim LANGUAGES NONE)
+project(stagesim LANGUAGES CXX)
 
 find_package(Python 3.11 REQUIRED COMPONENTS Interpreter)
 execute_process(
-  COMMAND "${Python_EXECUTABLE}" -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))"
+  COMMAND "${Python_EXECUTABLE}" -c
+    "import importlib.util as u; print(list(u.find_spec('mujoco').submodule_search_locations)[0])"
   OUTPUT_VARIABLE MUJOCO_PACKAGE_DIR
   OUTPUT_STRIP_TRAILING_WHITESPACE
   RESULT_VARIABLE MUJOCO_FOUND_RESULT)
@@ -14,4 +16,21 @@ if(NOT MUJOCO_FOUND_RESULT EQUAL 0 OR NOT EXISTS "${MUJOCO_PACKAGE_DIR}/include/
 endif()
 message(STATUS "MuJoCo package directory: ${MUJOCO_PACKAGE_DIR}")
 
-# Plugin targets are added here by later work, e.g. add_subdirectory(stagesim/plugins/irc).
+# The wheel ships only the versioned library libmujoco.so.<version>; the plugin ABI changes with every
+# MuJoCo release, so the plugin links that exact soname and stagesim.plugins checks the version.
+file(GLOB MUJOCO_LIBRARY "${MUJOCO_PACKAGE_DIR}/libmujoco.so.*")
+list(LENGTH MUJOCO_LIBRARY MUJOCO_LIBRARY_COUNT)
+if(NOT MUJOCO_LIBRARY_COUNT EQUAL 1)
+  message(FATAL_ERROR "expected one libmujoco.so.<version> in ${MUJOCO_PACKAGE_DIR}, got '${MUJOCO_LIBRARY}'")
+endif()
+get_filename_component(MUJOCO_SONAME "${MUJOCO_LIBRARY}" NAME)
+string(REPLACE "libmujoco.so." "" MUJOCO_VERSION "${MUJOCO_SONAME}")
+message(STATUS "MuJoCo ${MUJOCO_VERSION}: ${MUJOCO_LIBRARY}")
+
+add_library(mujoco::mujoco SHARED IMPORTED)
+set_target_properties(mujoco::mujoco PROPERTIES
+  IMPORTED_LOCATION "${MUJOCO_LIBRARY}"
+  IMPORTED_SONAME "${MUJOCO_SONAME}"
+  INTERFACE_INCLUDE_DIRECTORIES "${MUJOCO_PACKAGE_DIR}/include")
+
+add_subdirectory(stagesim/plugins/irc)

@@ -10,7 +10,7 @@ DESIGN ?= models/yong2009.toml
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml CMakeLists.txt
+$(STAMP): pyproject.toml CMakeLists.txt $(wildcard stagesim/plugins/*/*.cc stagesim/plugins/*/*.h stagesim/plugins/*/CMakeLists.txt)
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip

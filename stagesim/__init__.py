@@ -5,3 +5,19 @@ modes). Eager imports stay light: MuJoCo imports this package through its plugin
 """
 
 __version__ = "0.1.0"
+
+
+def _register_plugins() -> None:
+    # Registers the compiled "stagesim.irc" actuator plugin with MuJoCo (stdlib-only import, no
+    # mujoco: this also runs inside `import mujoco`, through the mujoco.plugins entry point). A
+    # missing or mismatched library is not an error here, so the pure-Python parts keep working; it is
+    # raised as PluginLoadError by whatever needs the plugin (stagesim.irc.plugin).
+    from stagesim.plugins import PluginLoadError, load
+
+    try:
+        load()
+    except PluginLoadError:
+        pass
+
+
+_register_plugins()
