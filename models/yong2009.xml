@@ -274,4 +274,9 @@
 
     <actuatorfrc actuator="y_piezo" name="y_piezo_force"/>
   </sensor>
+
+  <custom>
+    <numeric name="stagesim_amplifier_gain" size="1" data="10"/>
+    <numeric name="stagesim_sensor_gain" size="1" data="2.5e-06"/>
+  </custom>
 </mujoco>

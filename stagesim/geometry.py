@@ -1,4 +1,4 @@
-"""Solid geometry of parts: trimesh prisms and their mass properties."""
+"""Solid geometry of parts: trimesh prisms (visual meshes) and their exact mass properties."""
 
 from __future__ import annotations
 
@@ -34,9 +34,42 @@ def solid_mesh(solid: Solid) -> trimesh.Trimesh:
 
 
 def _single(solid: Solid, density: float) -> MassProperties:
-    mesh = solid_mesh(solid)
-    mesh.density = density * solid.scale
-    return MassProperties(float(mesh.mass), np.array(mesh.center_mass), np.array(mesh.moment_inertia))
+    """Exact mass properties of one prism from its outline (Green's theorem), without meshing.
+
+    With the polygon's area A, centroid (cx, cy) and central second moments S_xx = int (y - cy)^2 dA,
+    S_yy = int (x - cx)^2 dA, S_xy = int (x - cx)(y - cy) dA, a prism of height h and density rho has
+    m = rho A h, centre (cx, cy, (z0 + z1)/2) and, about it,
+    I_xx = rho h S_xx + m h^2/12, I_yy = rho h S_yy + m h^2/12, I_zz = rho h (S_xx + S_yy),
+    I_xy = -rho h S_xy, I_xz = I_yz = 0. This equals the mesh integral of the extruded solid (trimesh) to
+    round-off (~1e-16 relative), an order of magnitude faster than meshing.
+    """
+    pts = np.asarray(solid.outline, dtype=float)
+    origin = pts.mean(axis=0)  # local origin: keeps the polygon sums well conditioned
+    x, y = (pts - origin).T
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = 0.5 * cross.sum()
+    cx = ((x + xn) * cross).sum() / (6.0 * area)
+    cy = ((y + yn) * cross).sum() / (6.0 * area)
+    iyy_o = ((y * y + y * yn + yn * yn) * cross).sum() / 12.0  # int y^2 dA about the local origin
+    ixx_o = ((x * x + x * xn + xn * xn) * cross).sum() / 12.0  # int x^2 dA
+    ixy_o = ((x * yn + 2.0 * x * y + 2.0 * xn * yn + xn * y) * cross).sum() / 24.0  # int x y dA
+    if area < 0.0:  # clockwise outline
+        area, iyy_o, ixx_o, ixy_o = -area, -iyy_o, -ixx_o, -ixy_o
+    s_xx = iyy_o - area * cy * cy
+    s_yy = ixx_o - area * cx * cx
+    s_xy = ixy_o - area * cx * cy
+    h = solid.z1 - solid.z0
+    rho_h = density * solid.scale * h
+    mass = rho_h * area
+    axial = mass * h * h / 12.0
+    inertia = np.array([
+        [rho_h * s_xx + axial, -rho_h * s_xy, 0.0],
+        [-rho_h * s_xy, rho_h * s_yy + axial, 0.0],
+        [0.0, 0.0, rho_h * (s_xx + s_yy)],
+    ])
+    com = np.array([cx + origin[0], cy + origin[1], 0.5 * (solid.z0 + solid.z1)])
+    return MassProperties(float(mass), com, inertia)
 
 
 def combine(items: list[MassProperties]) -> MassProperties:

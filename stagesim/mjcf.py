@@ -164,13 +164,18 @@ def _add_stack_joint(body, stack: Stack, origin: np.ndarray, beta: float):
     )
 
 
-def build_spec(layout: Layout) -> tuple[mujoco.MjSpec, ModelInfo]:
+def build_spec(layout: Layout, visual: bool = True) -> tuple[mujoco.MjSpec, ModelInfo]:
     """MjSpec of the stage and the mapping from layout to model.
 
     Parameters
     ----------
     layout : Layout
         From :func:`stagesim.layout.build_layout`.
+    visual : bool
+        Add the mesh geoms of every solid (default). Without them the model is the same mechanism with
+        the same bodies, joints, inertias, sites and sensors (the inertials are explicit and the meshes
+        never collide), so statics and modes are identical; it is what design sweeps evaluate, because
+        meshing the solids is most of the build time.
 
     Returns
     -------
@@ -204,9 +209,10 @@ def build_spec(layout: Layout) -> tuple[mujoco.MjSpec, ModelInfo]:
     origins = {FRAME: np.zeros(3)}
     frame_body = spec.worldbody.add_body(name=FRAME, pos=[0.0, 0.0, 0.0])
     bodies[FRAME] = frame_body
-    _add_mesh_geoms(spec, frame_body, layout.frame_solids, np.zeros(3), "frame", "frame")
-    for stack in layout.stacks:
-        _add_mesh_geoms(spec, frame_body, stack.solids, np.zeros(3), stack.name, "stack")
+    if visual:
+        _add_mesh_geoms(spec, frame_body, layout.frame_solids, np.zeros(3), "frame", "frame")
+        for stack in layout.stacks:
+            _add_mesh_geoms(spec, frame_body, stack.solids, np.zeros(3), stack.name, "stack")
 
     def add_body(name: str, parent: str, mp: MassProperties, share: float):
         origin = mp.com
@@ -223,8 +229,8 @@ def build_spec(layout: Layout) -> tuple[mujoco.MjSpec, ModelInfo]:
     for name, a, b, kind in tree:
         parent, child = (a, b) if a in bodies else (b, a)
         body, origin = add_body(child, parent, masses[child], 1.0 / copies[child])
-        part = layout.part(child)
-        _add_mesh_geoms(spec, body, part.solids, origin, child, _colour_of(child))
+        if visual:
+            _add_mesh_geoms(spec, body, layout.part(child).solids, origin, child, _colour_of(child))
         if kind == "stack":
             _add_stack_joint(body, stack_by_name[name], origin, beta)
         else:
@@ -254,7 +260,8 @@ def build_spec(layout: Layout) -> tuple[mujoco.MjSpec, ModelInfo]:
     # Flexure material as visual geoms on the parent side.
     for flex in layout.flexures:
         side = flex.parent if flex.parent in bodies else FRAME
-        _add_mesh_geoms(spec, bodies[side], flex.solids, origins[side], flex.name, "flexure")
+        if visual:
+            _add_mesh_geoms(spec, bodies[side], flex.solids, origins[side], flex.name, "flexure")
         bodies[side].add_site(name=f"{flex.name}_centre", pos=(np.array(flex.centre) - origins[side]).tolist(),
                               size=[2e-4, 2e-4, 2e-4], group=3)
 
@@ -284,6 +291,12 @@ def build_spec(layout: Layout) -> tuple[mujoco.MjSpec, ModelInfo]:
         spec.add_sensor(name=f"{stack.name}_force", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
                         objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=stack.name)
 
+    # The electrical gains around the mechanism, so that the MJCF file alone defines the plant r -> y
+    # (stagesim.plant.plant_gains reads them back).
+    design = layout.design
+    spec.add_numeric(name="stagesim_amplifier_gain", data=[design.charge_amplifier.voltage_gain])
+    spec.add_numeric(name="stagesim_sensor_gain", data=[design.sensor.gain])
+
     info = ModelInfo(
         tree_edges=tuple(e[0] for e in tree), loop_edges=tuple(e[0] for e in loops), ghosts=ghosts,
         part_mass={k: v.mass for k, v in masses.items()},
@@ -291,9 +304,12 @@ def build_spec(layout: Layout) -> tuple[mujoco.MjSpec, ModelInfo]:
     return spec, info
 
 
-def build_model(layout: Layout) -> tuple[mujoco.MjModel, ModelInfo, mujoco.MjSpec]:
-    """Compiled model, mapping and the spec it came from; :class:`ModelError` if MuJoCo refuses it."""
-    spec, info = build_spec(layout)
+def build_model(layout: Layout, visual: bool = True) -> tuple[mujoco.MjModel, ModelInfo, mujoco.MjSpec]:
+    """Compiled model, mapping and the spec it came from; :class:`ModelError` if MuJoCo refuses it.
+
+    `visual` as in :func:`build_spec`.
+    """
+    spec, info = build_spec(layout, visual)
     try:
         model = spec.compile()
     except Exception as err:  # mujoco raises ValueError with its compiler message

@@ -1,0 +1,105 @@
+"""Throughput of design sweeps (issue 7): statics + modes + low-frequency coupling per variant.
+
+    python scripts/bench_design.py [--variants N] [--workers 1,2] [--repeats R]
+
+Prints one JSON object. A sweep of the lever pivot thickness (both axes) of the default stage is timed
+serially (this process) and on warm pools of local worker processes (start-up timed separately); the
+rate is the best of `repeats` runs, which on a shared machine is the least disturbed one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bench_design(design_path: str | os.PathLike | None = None, variants: int = 200, workers=(1, 2),
+                 repeats: int = 3) -> dict:
+    """Designs per second of a sweep, serial and with each worker count in `workers`.
+
+    Returns
+    -------
+    dict
+        ``build_stage_s`` (with visual meshes, as ``stagesim build``), ``build_stage_fast_s`` (without, as
+        sweeps build), ``evaluate_s`` (one variant: build + statics + 10 modes + coupling),
+        ``designs_per_s`` {workers: rate}, ``scaling`` {workers: rate / serial rate},
+        ``pool_startup_s`` {workers: s}, and the machine.
+    """
+    from stagesim.design import load_design
+    from stagesim.explore.evaluate import build_stage_fast, evaluate_values
+    from stagesim.explore.executor import ProcessExecutor, SerialExecutor, available_cores
+    from stagesim.explore.keys import parse_vary
+    from stagesim.explore.sweep import run_sweep
+    from stagesim.stage import build_stage
+
+    path = Path(design_path) if design_path else ROOT / "models" / "yong2009.toml"
+    design = load_design(path)
+    variables = [parse_vary(f"lever.pivot.thickness=0.8e-3:2.0e-3:{variants}", design)]
+    build_s = _median_time(lambda: build_stage(design), 9)
+    fast_s = _median_time(lambda: build_stage_fast(design), 15)
+    eval_s = _median_time(lambda: evaluate_values(design, {"axes.x.lever.pivot.thickness": 1.2e-3}), 15)
+
+    rates, startup, reference = {}, {}, None
+    for w in workers:
+        t0 = time.perf_counter()
+        executor = SerialExecutor(design) if w == 1 else ProcessExecutor(design, workers=w)
+        startup[w] = time.perf_counter() - t0
+        best = 0.0
+        with executor:
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                result = run_sweep(design, variables, executor=executor)
+                rate = len(result.rows) / (time.perf_counter() - t0)
+                best = max(best, rate)
+                if reference is None:
+                    reference = result.rows
+                elif result.rows != reference:
+                    raise RuntimeError(f"{w} workers gave another table than the first run")
+        rates[w] = best
+    serial = rates.get(1)
+    return {
+        "design": str(path),
+        "variants": variants,
+        "repeats": repeats,
+        "cores": available_cores(),
+        "build_stage_s": build_s,
+        "build_stage_fast_s": fast_s,
+        "evaluate_s": eval_s,
+        "designs_per_s": {str(w): r for w, r in rates.items()},
+        "designs_per_s_per_core_serial": serial,
+        "scaling": {str(w): r / serial for w, r in rates.items()} if serial else {},
+        "pool_startup_s": {str(w): s for w, s in startup.items()},
+        "tables_identical": True,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--design", default=None)
+    parser.add_argument("--variants", type=int, default=200)
+    parser.add_argument("--workers", default="1,2", help="comma-separated worker counts (1 = serial)")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    workers = tuple(int(w) for w in args.workers.split(","))
+    print(json.dumps(bench_design(args.design, args.variants, workers, args.repeats)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
