@@ -24,6 +24,11 @@ demo: $(STAMP)
 	$(BIN)/stagesim statics $(DESIGN) --json > $(OUT)/statics.json
 	$(BIN)/stagesim modes $(DESIGN) -n 10 | tee $(OUT)/modes.txt
 	$(BIN)/stagesim modes $(DESIGN) -n 10 --json > $(OUT)/modes.json
+	$(BIN)/stagesim sweep $(DESIGN) --csv $(OUT)/frf.csv --plot $(OUT)/frf.png | tee $(OUT)/sweep.txt
+	$(BIN)/stagesim sweep $(DESIGN) --json > $(OUT)/sweep.json
+	$(BIN)/stagesim identify $(DESIGN) --json > $(OUT)/identify.json
+	$(BIN)/stagesim irc design $(DESIGN) --plot $(OUT)/irc_design.png | tee $(OUT)/irc_design.txt
+	$(BIN)/stagesim sweep $(DESIGN) --controller irc --plot $(OUT)/frf_irc.png | tee $(OUT)/sweep_irc.txt
 	@echo "demo outputs written to $(OUT)/"
 
 test: $(STAMP)

@@ -9,6 +9,7 @@ import argparse
 import json
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -23,6 +24,10 @@ from stagesim.experiment import NoiseExperiment
 from stagesim.sweep import model_sweep, noise_sweep, stage_plant
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_design import bench_design  # noqa: E402  (scripts/ is not a package)
+from bench_plugin import bench_plugin  # noqa: E402
 
 
 def median_time(fn, repeats: int) -> float:
@@ -64,6 +69,9 @@ def main(argv=None) -> int:
     noise = noise_sweep(stage, cfg)
     noise_wall_s = time.perf_counter() - t0
 
+    plugin = bench_plugin(stage, nstep=2000, repeats=max(3, args.repeats // 3))
+    designs = bench_design(str(path), variants=100, workers=(1, 2), repeats=2)
+
     print(json.dumps({
         "stagesim_version": stagesim.__version__,
         "mujoco_version": mujoco.__version__,
@@ -81,6 +89,8 @@ def main(argv=None) -> int:
         "sweep_noise_simulated_s": 2 * noise.simulated_s,
         "sweep_noise_wall_s": noise_wall_s,
         "sweep_noise_simulated_s_per_wall_s": 2 * noise.simulated_s / noise_wall_s,
+        "irc_plugin": plugin,
+        "design_sweep": designs,
     }))
     return 0
 

@@ -132,6 +132,8 @@ def _cmd_sweep(args) -> int:
 
     check_band(args.fmin_hz, args.fmax_hz, args.points)
     stage = load_stage(_resolve(args.design))
+    if args.controller == "irc":
+        return _report_closed_loop(args, _closed_loop_sweep(args, stage))
     if args.method == "model":
         result = model_sweep(stage_plant(stage), args.fmin_hz, args.fmax_hz, args.points)
     else:
@@ -227,6 +229,127 @@ def _cmd_identify(args) -> int:
     return 0
 
 
+def _parse_coefficients(text: str, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        raise InputError("--tf", f"{what} {text!r} is not a list of numbers") from None
+    if not values:
+        raise InputError("--tf", f"{what} is empty")
+    return values
+
+
+def _irc_panel(label, num, den, design, fmin_hz, fmax_hz):
+    import numpy as np
+
+    from stagesim.irc.design import closed_loop_tf, root_locus
+
+    k = abs(design.gain)
+    gains = np.concatenate([np.geomspace(k * 1e-3, k * 30, 600), [k]])
+    locus = root_locus(num, den, design.feedthrough, gains)
+    f = np.geomspace(fmin_hz, fmax_hz, 2000)
+    import control
+
+    G = control.tf(num, den)
+    T = closed_loop_tf(num, den, design.gain, design.feedthrough)
+    return {"label": label, "locus": locus[:-1], "plant_poles": np.roots(den),
+            "zeros": design.zeros_with_feedthrough, "design_poles": locus[-1],
+            "frequency_hz": f, "open_db": 20 * np.log10(np.abs(G(2j * np.pi * f))),
+            "closed_db": 20 * np.log10(np.abs(T(2j * np.pi * f)))}
+
+
+def _cmd_irc_design(args) -> int:
+    from stagesim.irc.design import design_irc, design_stage_irc
+    from stagesim.plots import irc_design_figure, save_figure
+
+    band = (10.0, 10e3)
+    if args.tf:
+        if args.design:
+            raise InputError("--tf", "give either a design/MJCF file or --tf NUM DEN, not both")
+        num = _parse_coefficients(args.tf[0], "numerator")
+        den = _parse_coefficients(args.tf[1], "denominator")
+        d = design_irc(num, den, args.feedthrough, band)
+        out = {"source": "tf", **d.to_json()}
+        panels = [("G", d.plant_numerator, d.plant_denominator, d)]
+    else:
+        from stagesim.stage import load_stage
+        from stagesim.sweep import stage_plant
+
+        stage = load_stage(_resolve(args.design))
+        designs = design_stage_irc(stage_plant(stage), args.feedthrough)
+        per_axis = {a: ad.to_json() for a, ad in designs.items()}
+        keys = per_axis["x"].keys()
+        out = {"source": "design", "design": str(_resolve(args.design)),
+               **{k: {a: per_axis[a][k] for a in per_axis} for k in keys}}
+        panels = [(f"G_{a}{a} (identified)", ad.design.plant_numerator, ad.design.plant_denominator, ad.design)
+                  for a, ad in designs.items()]
+    if args.plot:
+        save_figure(irc_design_figure([_irc_panel(lbl, n, dn, d, *band) for lbl, n, dn, d in panels],
+                                      "IRC design (Yong et al. 2009, Figs. 11 and 13a)"), args.plot)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    for lbl, n, dn, d in panels:
+        print(f"{lbl}: G(s) = ({n[0]:.4g} s^2 + {n[1]:.4g} s + {n[2]:.4g}) / (s^2 + {dn[1]:.4g} s + {dn[2]:.4g})")
+        print(f"  feedthrough D = {d.feedthrough:.4g} (G + D minimum phase for D < {d.feedthrough_limit:.4g})")
+        print(f"  gain of maximum damping K = {d.gain:.1f} 1/s, damping ratio {d.damping_ratio:.4f}")
+        print("  closed-loop poles: " + ", ".join(f"{p.real:.4g}{p.imag:+.4g}i" for p in d.closed_loop_poles)
+              + " rad/s")
+        print(f"  closed-loop DC gain {d.closed_loop_dc_gain:.4f} (paper: 0.4, 180 deg out of phase)")
+        print(f"  predicted peak reduction {d.peak_reduction_db:.1f} dB relative to DC "
+              f"({d.peak_reduction_absolute_db:.1f} dB absolute)")
+    return 0
+
+
+def _closed_loop_sweep(args, stage):
+    from stagesim.irc.design import design_stage_irc
+    from stagesim.irc.sweep import closed_loop_model_sweep, closed_loop_noise_sweep
+    from stagesim.sweep import stage_plant
+
+    plant = stage_plant(stage)
+    if args.gain is None or args.feedthrough is None:
+        designs = design_stage_irc(plant, args.feedthrough)
+        gains = {a: d.design.gain for a, d in designs.items()}
+        feed = {a: d.design.feedthrough for a, d in designs.items()}
+    else:
+        gains = {"x": args.gain, "y": args.gain}
+        feed = {"x": args.feedthrough, "y": args.feedthrough}
+    if args.gain is not None:
+        gains = {"x": args.gain, "y": args.gain}
+    if args.method == "model":
+        return closed_loop_model_sweep(plant, gains, feed, args.rate_hz, args.fmin_hz, args.fmax_hz, args.points)
+    return closed_loop_noise_sweep(stage, gains, feed, args.rate_hz, _noise_config(args), args.fmin_hz, args.fmax_hz)
+
+
+def _report_closed_loop(args, result) -> int:
+    from stagesim.frf import write_csv
+    from stagesim.plots import bode_2x2, save_figure
+
+    if result.warnings:
+        print(f"stagesim: warning: MuJoCo warnings during the noise run: {result.warnings}", file=sys.stderr)
+    if not result.stable:
+        print("stagesim: warning: the closed loop is unstable", file=sys.stderr)
+    if args.csv:
+        write_csv(result.closed_loop, args.csv)
+    if args.plot:
+        save_figure(bode_2x2([(result.open_loop.frf, "open loop"), (result.closed_loop, "closed loop (IRC)")],
+                             f"stage FRF with IRC ({args.method} method, Fig. 13)"), args.plot)
+    if args.json:
+        print(json.dumps(result.to_json(full=args.full)))
+        return 0
+    print(f"IRC closed loop, {args.method} method, {result.rate_hz:g} Hz sampling, "
+          f"{'stable' if result.stable else 'UNSTABLE'}")
+    print(f"{'':34s}{'x':>10s}{'y':>10s}")
+    rows = (("gain K [1/s]", result.gains, ".1f"), ("feedthrough D", result.feedthroughs, ".3f"),
+            ("peak reduction rel. DC [dB]", result.peak_reduction_db, ".1f"),
+            ("peak reduction absolute [dB]", result.peak_reduction_absolute_db, ".1f"),
+            ("higher-mode excess [dB]", result.higher_mode_excess_db, ".1f"),
+            ("closed-loop DC gain", result.closed_loop_dc_gain, ".3f"))
+    for label, values, fmt in rows:
+        print(f"{label:34s}" + "".join(f"{values[a]:>10{fmt}}" for a in ("x", "y")))
+    return 0
+
+
 def _sweep_args(p):
     p.add_argument("--fmin-hz", type=float, default=10.0, help="lowest frequency [Hz] (default 10)")
     p.add_argument("--fmax-hz", type=float, default=10e3, help="highest frequency [Hz] (default 10000)")
@@ -235,8 +358,8 @@ def _sweep_args(p):
                    help="model: linear model; noise: virtual noise experiment in MuJoCo (default model)")
     g = p.add_argument_group("noise method")
     g.add_argument("--peak-v", type=float, default=0.3, help="excitation peak [V] (default 0.3)")
-    g.add_argument("--resolution-hz", type=float, default=10.0, help="spectral resolution [Hz] (default 10)")
-    g.add_argument("--averages", type=int, default=8, help="Welch averages (default 8)")
+    g.add_argument("--resolution-hz", type=float, default=5.0, help="spectral resolution [Hz] (default 5)")
+    g.add_argument("--averages", type=int, default=4, help="Welch averages (default 4)")
     g.add_argument("--analyser-rate-hz", type=float, default=50e3, help="analyser sampling rate [Hz] (default 50000)")
     g.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
 
@@ -270,7 +393,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", help="write Bode plots of the four channels (PNG, like Fig. 7)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--full", action="store_true", help="with --json: include the frequency, magnitude and phase arrays")
+    g = p.add_argument_group("closed loop")
+    g.add_argument("--controller", choices=("open-loop", "irc"), default="open-loop",
+                   help="irc: IRC on both axes (designed from the stage unless --gain/--feedthrough)")
+    g.add_argument("--gain", type=float, default=None, help="IRC gain K [1/s] for both axes (default: designed)")
+    g.add_argument("--feedthrough", type=float, default=None, help="IRC feedthrough D (default: designed)")
+    g.add_argument("--rate-hz", type=float, default=40e3, help="controller sampling rate [Hz] (default 40000)")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("irc", help="Integral Resonant Control design")
+    irc_sub = p.add_subparsers(dest="irc_command", required=True, parser_class=_Parser)
+    p = irc_sub.add_parser("design", help="feedthrough and gain of maximum damping (Sec. IV, Steps 1-3)")
+    p.add_argument("design", nargs="?", default=None,
+                   help="design TOML or MJCF .xml (default: models/yong2009.toml); or use --tf")
+    p.add_argument("--tf", nargs=2, metavar=("NUM", "DEN"),
+                   help='second-order model as coefficient lists, e.g. --tf "-0.01 -1.376 2.929e8" "1 137.6 2.958e8"')
+    p.add_argument("--feedthrough", type=float, default=None, help="fix D instead of choosing it (Step 2)")
+    p.add_argument("--plot", help="write the root locus and open/closed-loop FRFs (PNG, Figs. 11, 13a)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_irc_design)
 
     p = sub.add_parser("identify", help="fit transfer functions (Eq. 2 form, subspace) to an FRF")
     p.add_argument("design", nargs="?", default=None,

@@ -62,8 +62,11 @@ class NoiseExperiment:
     band_hz: tuple[float, float] = (10.0, 10e3)
     peak: float = 0.3
     analyser_rate_hz: float = 50e3
-    resolution_hz: float = 10.0
-    averages: int = 8
+    # 5 Hz: a quarter of the first mode's half-power bandwidth 2 zeta f = 22 Hz, so the Hann window
+    # does not flatten the peak (at 10 Hz the estimated peak was 2 dB low); 4 averages keep the record
+    # at 0.5 s per input.
+    resolution_hz: float = 5.0
+    averages: int = 4
     warmup_s: float = 0.02
     adc_bits: int = 16
     adc_range: float = 10.0

@@ -23,7 +23,7 @@ import numpy as np
 from stagesim.exceptions import AnalysisError, InputError
 
 __all__ = [
-    "SecondOrderFit", "SubspaceFit", "fit_second_order", "subspace_fit", "frf_of", "fit_errors",
+    "SecondOrderFit", "SubspaceFit", "fit_second_order", "fit_mode_plus_constant", "subspace_fit", "frf_of", "fit_errors",
     "modal_parameters", "dominant_mode", "bilinear_angle", "relative_degree",
 ]
 
@@ -478,6 +478,80 @@ def fit_second_order(frequency_hz, response, weights=None, *, numerator_degree: 
     rel, max_db = fit_errors(h, model)
     return SecondOrderFit(numerator=num, denominator=den, fit_error=rel, max_error_db=max_db,
                           iterations=iterations)
+
+
+def fit_mode_plus_constant(frequency_hz, response, weights=None) -> SecondOrderFit:
+    """Fit one mode plus a constant, G(s) = r / (s^2 + a1 s + a0) + d, to a SISO FRF.
+
+    This is the structure of Eq. (2) of Yong et al. 2009: its numerator -0.01 s^2 - 1.376 s + 2.929e8
+    has b1 = a1 b2 exactly (-1.376 = 137.6 x -0.01), i.e. b2 = d, b1 = d a1, b0 = r + d a0 -- the
+    dominant mode plus the static residual d of all higher modes. Unlike the general second-order fit,
+    the structure cannot use its zeros to imitate a neighbouring mode, and G + D is minimum phase for
+    every D < -G(0) = -(r / a0 + d): the IRC condition.
+
+    Variable projection: for given (a1, a0) the residue r and constant d follow by linear least squares,
+    and (log omega_n, log zeta) are found by ``scipy.optimize.least_squares`` on the (weighted) complex
+    error, started from the general fit's denominator when it is a resonance, else from the peak.
+
+    Parameters
+    ----------
+    frequency_hz : (n,) float
+        Frequencies [Hz], positive and strictly increasing, n >= 3.
+    response : (n,) or (n, 1, 1) complex
+        FRF [output/input units].
+    weights : (n,) float, optional
+        Non-negative weights on the complex error [-]; default 1.
+
+    Returns
+    -------
+    SecondOrderFit
+        numerator (d, d a1, r + d a0), denominator (1, a1, a0); ``iterations`` counts the optimiser's
+        function evaluations.
+    """
+    from scipy.optimize import least_squares
+
+    f = _check_frequency(frequency_hz)
+    h = _check_response(response, f.size, mimo=False)[:, 0, 0]
+    w = _check_weights(weights, f.size)
+    if 2 * np.count_nonzero(w) < 4:
+        raise InputError("frequency_hz", f"{np.count_nonzero(w)} weighted points are too few for 4 unknowns")
+    s = 2j * np.pi * f
+
+    def project(log_wn, log_zeta):
+        wn, zeta = np.exp(log_wn), np.exp(log_zeta)
+        basis = np.column_stack([1.0 / (s * s + 2 * zeta * wn * s + wn * wn), np.ones_like(s)])
+        # Real r, d: stack real and imaginary parts; scale the columns for conditioning.
+        scale = np.array([wn * wn, 1.0])
+        a = np.vstack([(basis * w[:, None]).real, (basis * w[:, None]).imag]) * scale
+        b = np.concatenate([(h * w).real, (h * w).imag])
+        coef = np.linalg.lstsq(a, b, rcond=None)[0] * scale
+        return coef, basis @ coef
+
+    def residual(x):
+        _, model = project(*x)
+        e = (model - h) * w
+        return np.concatenate([e.real, e.imag])
+
+    try:
+        start = fit_second_order(f, h, weights)
+        _, a1, a0 = start.denominator
+        ok = a0 > 0 and 0 < a1 < 2 * np.sqrt(a0)
+    except (AnalysisError, InputError):
+        ok = False
+    if ok:
+        x0 = np.array([0.5 * np.log(a0), np.log(a1 / (2 * np.sqrt(a0)))])
+    else:
+        fn, zeta = dominant_mode(f, h)
+        x0 = np.array([np.log(2 * np.pi * fn), np.log(zeta if np.isfinite(zeta) and zeta > 0 else 0.01)])
+    sol = least_squares(residual, x0, x_scale=1.0, xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000)
+    if not sol.success:
+        raise AnalysisError(f"mode-plus-constant fit did not converge: {sol.message}")
+    (r, d), model = project(*sol.x)
+    wn, zeta = np.exp(sol.x)
+    a1, a0 = 2 * zeta * wn, wn * wn
+    rel, max_db = fit_errors(h, model)
+    return SecondOrderFit(numerator=np.array([d, d * a1, r + d * a0]), denominator=np.array([1.0, a1, a0]),
+                          fit_error=rel, max_error_db=max_db, iterations=int(sol.nfev))
 
 
 # ----------------------------------------------------------------------------------------------------

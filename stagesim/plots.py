@@ -12,7 +12,7 @@ import numpy as np
 from stagesim.exceptions import InputError
 from stagesim.frf import CHANNELS, FrequencyResponse
 
-__all__ = ["bode_2x2", "save_figure"]
+__all__ = ["bode_2x2", "save_figure", "irc_design_figure"]
 
 
 def _pyplot():
@@ -69,3 +69,43 @@ def save_figure(fig, path: str | Path, key: str = "--plot") -> None:
         raise InputError(key, f"cannot write figure {str(path)!r}: {err}") from err
     finally:
         plt.close(fig)
+
+
+def irc_design_figure(panels: list[dict], title: str = ""):
+    """Root locus (Fig. 11) and open/closed-loop FRF (Fig. 13a) of IRC designs, one row per panel.
+
+    Each panel: ``label``, ``locus`` (k, 3) complex poles [rad/s], ``plant_poles``, ``zeros``
+    (of G + D), ``design_poles`` (closed loop at the chosen gain), ``frequency_hz``, ``open_db``,
+    ``closed_db``.
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(panels), 2, figsize=(11, 4.2 * len(panels)), squeeze=False)
+    for row, pnl in zip(axes, panels):
+        ax = row[0]
+        loc = pnl["locus"]
+        for j in range(loc.shape[1]):
+            ax.plot(loc[:, j].real, loc[:, j].imag, ".", ms=1.5, color="C0")
+        ax.plot(np.real(pnl["plant_poles"]), np.imag(pnl["plant_poles"]), "x", color="k", label="poles of G")
+        ax.plot(np.real(pnl["zeros"]), np.imag(pnl["zeros"]), "o", mfc="none", color="k", label="zeros of G + D")
+        ax.plot(np.real(pnl["design_poles"]), np.imag(pnl["design_poles"]), "s", color="C3", label="chosen gain")
+        # Frame the resonant branches (Fig. 11); the integrator's real branch runs off to -infinity.
+        wn = float(np.max(np.abs(pnl["plant_poles"])))
+        ax.set_xlim(-0.5 * wn, 0.05 * wn)
+        ax.set_ylim(-1.2 * wn, 1.2 * wn)
+        ax.set_xlabel("real [rad/s]")
+        ax.set_ylabel("imaginary [rad/s]")
+        ax.set_title(f"root locus, {pnl['label']}", fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(True, lw=0.3)
+        ax = row[1]
+        ax.semilogx(pnl["frequency_hz"], pnl["open_db"], "--", label="open loop")
+        ax.semilogx(pnl["frequency_hz"], pnl["closed_db"], label="closed loop (IRC)")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("magnitude [dB]")
+        ax.set_title(f"frequency response, {pnl['label']}", fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", lw=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

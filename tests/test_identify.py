@@ -400,3 +400,34 @@ def test_sk_non_convergence_is_analysis_error():
     h = rng.standard_normal(500) + 1j * rng.standard_normal(500)
     with pytest.raises(AnalysisError, match="did not converge"):
         fit_second_order(FREQ_HZ, h, tolerance=1e-15, max_iterations=1)
+
+
+def test_mode_plus_constant_fit_recovers_eq2_exactly():
+    # Eq. (2) has the mode-plus-constant structure exactly (b1 = a1 b2: -1.376 = 137.6 x -0.01), so
+    # the structured fit returns its coefficients to round-off of the least-squares solve (~1e-12
+    # observed); 1e-9 leaves margin. Its zeros of G + D stay in the left half plane for D < -G(0).
+    from stagesim.identify import fit_mode_plus_constant
+
+    f = np.geomspace(10.0, 10e3, 500)
+    s = 2j * np.pi * f
+    h = (-0.01 * s**2 - 1.376 * s + 2.929e8) / (s**2 + 137.6 * s + 2.958e8)
+    fit = fit_mode_plus_constant(f, h)
+    np.testing.assert_allclose(fit.denominator, [1.0, 137.6, 2.958e8], rtol=1e-9)
+    np.testing.assert_allclose(fit.numerator, [-0.01, -1.376, 2.929e8], rtol=1e-9, atol=1e-9)
+    for d in (-1.0, -4.0, -10.0):
+        assert np.all(np.real(fit.zeros_with_feedthrough(d)) < 0)
+
+
+def test_mode_plus_constant_fit_with_noise():
+    # 1 % complex noise (seeded): natural frequency within 0.1 %, damping within 10 %, as for the
+    # general fit (acceptance of the identification issue).
+    from stagesim.identify import fit_mode_plus_constant
+
+    rng = np.random.default_rng(5)
+    f = np.geomspace(10.0, 10e3, 500)
+    s = 2j * np.pi * f
+    h = 2.9e8 / (s**2 + 137.6 * s + 2.958e8) - 0.05
+    h = h * (1 + 0.01 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2))
+    fit = fit_mode_plus_constant(f, h)
+    assert fit.natural_frequency_hz == pytest.approx(np.sqrt(2.958e8) / (2 * np.pi), rel=1e-3)
+    assert fit.damping_ratio == pytest.approx(137.6 / (2 * np.sqrt(2.958e8)), rel=0.1)

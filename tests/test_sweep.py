@@ -29,7 +29,7 @@ def model_result(plant):
 
 @pytest.fixture(scope="module")
 def noise_result(default_stage):
-    # The CLI defaults: 10 Hz resolution, 8 Welch averages, 0.47 s simulated per input.
+    # The CLI defaults: 5 Hz resolution, 4 Welch averages, 0.52 s simulated per input.
     return noise_sweep(default_stage, NoiseExperiment())
 
 
@@ -136,7 +136,7 @@ def test_noise_method_matches_model_method(noise_result, plant, model_result):
     assert noise_result.warnings == {}
     for axis, i in (("x", 0), ("y", 1)):
         fr_model = model_result.summary.axes[axis].resonance_hz
-        # Acceptance: resonance within 1 % (bins are 10 Hz = 0.37 % apart).
+        # Acceptance: resonance within 1 % (bins are 5 Hz = 0.19 % apart).
         assert noise_result.summary.axes[axis].resonance_hz == pytest.approx(fr_model, rel=0.01)
         band = (frf.frequency_hz >= 10.0) & (frf.frequency_hz <= 0.8 * fr_model)
         model = plant.frequency_response(frf.frequency_hz[band])[:, i, i]

@@ -1,0 +1,255 @@
+"""IRC design from an identified second-order model: the three steps of Yong et al. 2009, Sec. IV.
+
+Step 1 (identification) is :func:`stagesim.identify.fit_second_order`. Given the model G(s):
+
+* **Step 2, feedthrough.** G + D must be minimum phase. For G = (b2 s^2 + b1 s + b0)/(s^2 + a1 s + a0)
+  the zeros of G + D are the roots of (b2 + D) s^2 + (b1 + D a1) s + (b0 + D a0); they are in the open
+  left half plane iff the three coefficients have one sign. With D < 0 this means
+  D < D_max = min(-b0/a0, -b1/a1, -b2) (strict). When D is not given it is chosen as
+  ``FEEDTHROUGH_FACTOR`` x (-G(0)), the paper's ratio: D = -4 for G(0) = 0.990 (Eq. (2)), or
+  1.1 D_max when the zeros need more. For a mode-plus-constant model (Eq. (2)'s own structure,
+  :func:`stagesim.identify.fit_mode_plus_constant`) D_max = -G(0).
+* **Step 3, gain.** A unity negative integrator -1/s in negative feedback with G + D, times the gain k,
+  has the characteristic equation 1 - k (G(s) + D)/s = 0 (python-control ``feedback``). The gain of
+  maximum damping is the k that maximises the damping ratio of the closed-loop poles that start at the
+  plant's resonance (bounded scalar search on log k). The implemented controller has K = -k
+  (Fig. 12: K and D negative).
+
+Closed loop from the reference w to y (Fig. 12a, x' = K (w - y - D x), u = x):
+
+    T(s) = K G(s) / (s + K (G(s) + D)),   T(0) = G(0) / (G(0) + D).
+
+``peak_reduction_db`` is the drop of the highest resonant peak of |G| to that of |T| over the band,
+each relative to its own DC gain (the change of the "dynamic range" of Sec. IV); the raw difference of
+the peaks is reported too (``peak_reduction_absolute_db``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from stagesim.exceptions import AnalysisError, InputError
+
+__all__ = ["IrcDesign", "AxisIrcDesign", "design_irc", "root_locus", "design_stage_irc", "max_feedthrough", "closed_loop_tf",
+           "FEEDTHROUGH_FACTOR"]
+
+#: Paper's Step 2: D = -4 for a plant of DC gain 0.99 (Eq. (2)); the ratio D / (-G(0)) = 4.04.
+FEEDTHROUGH_FACTOR = 4.0 / (2.929e8 / 2.958e8)
+
+
+def _tf(num, den):
+    import control
+
+    return control.tf(np.asarray(num, dtype=float), np.asarray(den, dtype=float))
+
+
+def max_feedthrough(num, den) -> float:
+    """Largest (least negative) D for which G + D is minimum phase; see module notes. [V/V]"""
+    b2, b1, b0 = _second_order(num, den)[0]
+    _, a1, a0 = _second_order(num, den)[1]
+    limits = [-b0 / a0, -b2]
+    if a1 != 0:
+        limits.append(-b1 / a1)
+    return float(min(limits))
+
+
+def _second_order(num, den):
+    num = np.atleast_1d(np.asarray(num, dtype=float))
+    den = np.atleast_1d(np.asarray(den, dtype=float))
+    if den.shape != (3,) or num.size > 3 or num.size < 1:
+        raise InputError("tf", f"need a second-order model: numerator of up to 3 and denominator of 3 "
+                               f"coefficients, got {num.size} and {den.size}")
+    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+        raise InputError("tf", "coefficients must be finite")
+    if den[0] == 0:
+        raise InputError("tf", "leading denominator coefficient is 0")
+    num = np.concatenate([np.zeros(3 - num.size), num]) / den[0]
+    den = den / den[0]
+    if not (den[1] > 0 and den[2] > 0):
+        raise InputError("tf", f"denominator s^2 + {den[1]:g} s + {den[2]:g} is not a stable resonance")
+    return num, den
+
+
+def closed_loop_tf(num, den, gain: float, feedthrough: float):
+    """python-control ``TransferFunction`` T(s) = K G / (s + K (G + D)) from w to y."""
+    import control
+
+    G = _tf(num, den)
+    s = control.tf([1, 0], [1])
+    return control.minreal(gain * G / (s + gain * (G + feedthrough)), verbose=False)
+
+
+def _loop_poles(num, den, k: float, feedthrough: float) -> np.ndarray:
+    """Closed-loop poles of -k/s in negative feedback with G + D (python-control)."""
+    import control
+
+    loop = control.tf([-1.0], [1.0, 0.0]) * (_tf(num, den) + feedthrough)
+    return control.feedback(k * loop, 1).poles()
+
+
+def _resonant_damping(poles: np.ndarray, plant_poles: np.ndarray) -> float:
+    """Damping ratio of the closed-loop pole nearest the plant's upper resonant pole."""
+    p0 = plant_poles[np.argmax(plant_poles.imag)]
+    p = poles[np.argmin(np.abs(poles - p0))] if np.any(poles.imag > 0) else poles[np.argmax(poles.real)]
+    return float(-p.real / abs(p)) if abs(p) > 0 else 1.0
+
+
+@dataclass(frozen=True)
+class IrcDesign:
+    """Result of :func:`design_irc` (units: gain 1/s, feedthrough V/V, frequencies Hz).
+
+    Attributes
+    ----------
+    feedthrough : float
+        D.
+    gain : float
+        K = -k, negative as in the paper.
+    damping_ratio : float
+        Damping ratio of the damped resonant pole pair.
+    closed_loop_poles : ndarray
+        Poles of T(s) [rad/s].
+    closed_loop_dc_gain : float
+        T(0) = G(0) / (G(0) + D).
+    peak_reduction_db, peak_reduction_absolute_db : float
+        See module notes.
+    feedthrough_limit : float
+        D_max: G + D is minimum phase for D < D_max.
+    zeros_with_feedthrough : ndarray
+        Zeros of G + D [rad/s].
+    """
+
+    feedthrough: float
+    gain: float
+    damping_ratio: float
+    closed_loop_poles: np.ndarray
+    closed_loop_dc_gain: float
+    peak_reduction_db: float
+    peak_reduction_absolute_db: float
+    feedthrough_limit: float
+    zeros_with_feedthrough: np.ndarray
+    plant_numerator: tuple
+    plant_denominator: tuple
+
+    def to_json(self) -> dict:
+        pairs = lambda z: [[float(v.real), float(v.imag)] for v in z]  # noqa: E731
+        return {
+            "feedthrough": self.feedthrough, "gain": self.gain, "damping_ratio": self.damping_ratio,
+            "closed_loop_dc_gain": self.closed_loop_dc_gain, "peak_reduction_db": self.peak_reduction_db,
+            "peak_reduction_absolute_db": self.peak_reduction_absolute_db,
+            "closed_loop_poles_rad_per_s": pairs(self.closed_loop_poles),
+            "feedthrough_limit": self.feedthrough_limit,
+            "zeros_with_feedthrough_rad_per_s": pairs(self.zeros_with_feedthrough),
+            "plant_numerator": list(self.plant_numerator), "plant_denominator": list(self.plant_denominator),
+        }
+
+
+def _peak_db(tf, f: np.ndarray) -> tuple[float, float]:
+    """(max |tf| over f, |tf(0)|) in dB."""
+    import control
+
+    mag = np.abs(tf(2j * np.pi * f))
+    return float(20 * np.log10(mag.max())), float(20 * np.log10(abs(control.dcgain(tf))))
+
+
+def design_irc(num, den, feedthrough: float | None = None, band_hz: tuple[float, float] = (10.0, 10e3),
+               points: int = 4000) -> IrcDesign:
+    """IRC feedthrough and gain of maximum damping for the second-order plant num/den (module notes).
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Plant coefficients in decreasing powers of s (numerator up to 3, denominator 3).
+    feedthrough : float, optional
+        D; chosen by Step 2 when omitted. A D that leaves G + D non-minimum phase raises InputError.
+    band_hz : (float, float)
+        Band over which the peaks are compared [Hz].
+    """
+    num, den = _second_order(num, den)
+    d_max = max_feedthrough(num, den)
+    g0 = num[2] / den[2]
+    if feedthrough is None:
+        # The paper's ratio to the DC gain, moved below D_max (by the same 10 % margin as D_max itself
+        # would need) when the model's zeros demand more.
+        feedthrough = min(-FEEDTHROUGH_FACTOR * g0, 1.1 * d_max)
+    if not math.isfinite(feedthrough):
+        raise InputError("feedthrough", f"must be finite, got {feedthrough!r} V/V")
+    if not feedthrough < d_max:
+        raise InputError("feedthrough", f"D = {feedthrough:g} V/V leaves G + D non-minimum phase "
+                                        f"(zeros in the right half plane); need D < {d_max:.6g} V/V")
+    plant_poles = np.roots(den)
+    # The damping of the resonant branch rises from the open-loop value, peaks, and falls as the
+    # branch approaches the zeros of G + D: search log k over a range that brackets it.
+    wn = math.sqrt(den[2])
+    scale = wn / abs(g0 + feedthrough)
+    grid = np.geomspace(1e-4 * scale, 1e2 * scale, 121)
+    damp = np.array([_resonant_damping(_loop_poles(num, den, k, feedthrough), plant_poles) for k in grid])
+    i = int(np.argmax(damp))
+    if i in (0, len(grid) - 1):
+        raise AnalysisError(f"no damping maximum inside k = {grid[0]:.3g} .. {grid[-1]:.3g} 1/s")
+    res = minimize_scalar(lambda lk: -_resonant_damping(_loop_poles(num, den, math.exp(lk), feedthrough),
+                                                        plant_poles),
+                          bounds=(math.log(grid[i - 1]), math.log(grid[i + 1])), method="bounded",
+                          options={"xatol": 1e-9})
+    k = math.exp(res.x)
+    gain = -k
+    T = closed_loop_tf(num, den, gain, feedthrough)
+    f = np.geomspace(band_hz[0], band_hz[1], points)
+    G = _tf(num, den)
+    g_peak, g_dc = _peak_db(G, f)
+    t_peak, t_dc = _peak_db(T, f)
+    zeros = np.roots(np.array([num[0] + feedthrough, num[1] + feedthrough * den[1], num[2] + feedthrough * den[2]]))
+    return IrcDesign(
+        feedthrough=float(feedthrough), gain=float(gain), damping_ratio=float(-res.fun),
+        closed_loop_poles=np.asarray(T.poles()), closed_loop_dc_gain=float(g0 / (g0 + feedthrough)),
+        peak_reduction_db=(g_peak - g_dc) - (t_peak - t_dc), peak_reduction_absolute_db=g_peak - t_peak,
+        feedthrough_limit=d_max, zeros_with_feedthrough=zeros,
+        plant_numerator=tuple(float(v) for v in num), plant_denominator=tuple(float(v) for v in den),
+    )
+
+
+@dataclass(frozen=True)
+class AxisIrcDesign:
+    """IRC design of one stage axis: the identified model and the design on it."""
+
+    axis: str
+    fit: object  # stagesim.identify.SecondOrderFit
+    design: IrcDesign
+
+    def to_json(self) -> dict:
+        return {**self.design.to_json(), "model_natural_frequency_hz": self.fit.natural_frequency_hz,
+                "model_damping_ratio": self.fit.damping_ratio, "model_fit_error_relative_rms": self.fit.fit_error}
+
+
+def design_stage_irc(plant, feedthrough: float | None = None, fmin_hz: float = 10.0, fmax_hz: float = 10e3,
+                     points: int = 500) -> dict:
+    """Steps 1-3 on each axis of a stage plant: identify G_ii, then :func:`design_irc`.
+
+    Step 1 fits one mode plus a constant (the structure of Eq. (2),
+    :func:`stagesim.identify.fit_mode_plus_constant`) to the model-method FRF of each diagonal channel
+    (`points` log-spaced in [fmin, fmax] Hz).
+
+    Returns
+    -------
+    dict
+        "x", "y" -> :class:`AxisIrcDesign`.
+    """
+    from stagesim.identify import fit_mode_plus_constant
+    from stagesim.sweep import model_sweep
+
+    frf = model_sweep(plant, fmin_hz, fmax_hz, points).frf
+    out = {}
+    for i, axis in enumerate(("x", "y")):
+        fit = fit_mode_plus_constant(frf.frequency_hz, frf.response[:, i, i])
+        out[axis] = AxisIrcDesign(axis, fit, design_irc(fit.numerator, fit.denominator, feedthrough,
+                                                        (fmin_hz, fmax_hz)))
+    return out
+
+
+def root_locus(num, den, feedthrough: float, gains: np.ndarray) -> np.ndarray:
+    """(len(gains), 3) closed-loop poles [rad/s] of -k/s with G + D for each k in `gains` [1/s] (Fig. 11)."""
+    num, den = _second_order(num, den)
+    return np.array([np.sort_complex(_loop_poles(num, den, float(k), feedthrough)) for k in gains])

@@ -1,0 +1,177 @@
+"""Closed-loop frequency sweeps of the stage with IRC on both axes (Yong et al. 2009, Fig. 13).
+
+* model method: the discrete closed loop of :mod:`stagesim.irc.closed_loop` against the plant's
+  continuous FRF (:func:`stagesim.sweep.model_sweep`), at the same log-spaced frequencies;
+* noise method: the virtual experiment of :mod:`stagesim.experiment` run twice in MuJoCo, in open loop
+  and with the compiled ``stagesim.irc`` plugin on both actuators (the excitation is the loop
+  reference w, Fig. 12a), exactly as the paper measured Fig. 13(b).
+
+Comparison per axis i, with the open-loop dominant resonance f_r and the low band f <= 0.1 f_r:
+
+* ``peak_reduction_db``: drop of the resonant peak relative to the DC gain,
+  (max|G_ii| / |G_ii|(0)) - (max|T_ii| - |T_ii|_low) [dB] (the change of the "dynamic range"), with the
+  open-loop peak and DC gain of the open-loop sweep's summary (peak refined between grid points);
+* ``peak_reduction_absolute_db``: max|G_ii| - max|T_ii| [dB];
+* ``higher_mode_excess_db``: max over f >= 1.5 f_r of (|T_ii| - |T_ii|_low) - (|G_ii| - |G_ii|_low):
+  <= 0 means no closed-loop peak stands above the open loop at the higher modes;
+* ``closed_loop_dc_gain``: T_ii at low frequency, signed (negative: K < 0 inverts, Sec. IV).
+
+The controller's own sensor noise (in the plugin) and the analyser's are independent realisations of
+the design's ``sensor.noise_rms``, as if the analyser read its own channel of the sensor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from stagesim.exceptions import InputError
+from stagesim.experiment import NoiseExperiment, run_noise_experiment, static_equilibrium_state
+from stagesim.frf import FrequencyResponse
+from stagesim.frf import LOW_BAND_FRACTION
+from stagesim.irc.closed_loop import discrete_closed_loop
+from stagesim.plant import AXES
+from stagesim.sweep import SweepResult, _open_loop_drive, check_band, model_sweep, noise_sweep, stage_plant
+
+__all__ = ["ClosedLoopSweep", "compare", "closed_loop_model_sweep", "closed_loop_noise_sweep"]
+
+
+@dataclass(frozen=True)
+class ClosedLoopSweep:
+    """Open- and closed-loop FRFs of a stage with IRC, and their comparison (module notes)."""
+
+    method: str
+    open_loop: SweepResult
+    closed_loop: FrequencyResponse
+    gains: dict
+    feedthroughs: dict
+    rate_hz: float
+    peak_reduction_db: dict
+    peak_reduction_absolute_db: dict
+    higher_mode_excess_db: dict
+    closed_loop_dc_gain: dict
+    stable: bool
+    simulated_s: float | None = None
+    warnings: dict | None = None
+
+    def to_json(self, full: bool = False) -> dict:
+        out = {
+            "method": self.method, "controller": "irc", "rate_hz": self.rate_hz,
+            "gain": dict(self.gains), "feedthrough": dict(self.feedthroughs),
+            "peak_reduction_db": dict(self.peak_reduction_db),
+            "peak_reduction_absolute_db": dict(self.peak_reduction_absolute_db),
+            "higher_mode_excess_db": dict(self.higher_mode_excess_db),
+            "closed_loop_dc_gain": dict(self.closed_loop_dc_gain), "stable": self.stable,
+            "open_loop": self.open_loop.to_json(full=False),
+        }
+        if self.simulated_s is not None:
+            out["simulated_s"] = self.simulated_s
+            out["mujoco_warnings"] = dict(self.warnings or {})
+        if full:
+            c = self.closed_loop
+            out["frequency_hz"] = c.frequency_hz.tolist()
+            out["closed_loop_magnitude_db"] = {ch: c.magnitude_db(ch).tolist() for ch in ("xx", "yx", "xy", "yy")}
+            out["closed_loop_phase_deg"] = {ch: c.phase_deg(ch).tolist() for ch in ("xx", "yx", "xy", "yy")}
+            o = self.open_loop.frf
+            out["open_loop_magnitude_db"] = {ch: o.magnitude_db(ch).tolist() for ch in ("xx", "yx", "xy", "yy")}
+        return out
+
+
+def _db(x):
+    return 20.0 * np.log10(np.abs(x))
+
+
+def compare(open_loop: SweepResult, closed: FrequencyResponse) -> dict:
+    """Per-axis comparison metrics (module notes); both FRFs on the same frequencies."""
+    f = open_loop.frf.frequency_hz
+    if closed.frequency_hz.shape != f.shape or not np.allclose(closed.frequency_hz, f, rtol=1e-12):
+        raise InputError("frequency_hz", "open- and closed-loop FRFs must share their frequencies")
+    red, red_abs, excess, dc = {}, {}, {}, {}
+    for i, axis in enumerate(AXES):
+        fr = open_loop.summary.axes[axis].resonance_hz
+        low = f <= LOW_BAND_FRACTION * fr
+        if not np.any(low):
+            low = f <= f[0]
+        g, t = open_loop.frf.response[:, i, i], closed.response[:, i, i]
+        g_low = 10 * np.log10(np.mean(np.abs(g[low]) ** 2))
+        t_low = 10 * np.log10(np.mean(np.abs(t[low]) ** 2))
+        # The open-loop peak is the sweep's refined one (a lightly damped peak falls between grid
+        # points); the damped closed-loop peak is broad, its grid maximum is accurate.
+        ax_sum = open_loop.summary.axes[axis]
+        red[axis] = float(ax_sum.peak_db - (_db(t).max() - t_low))
+        red_abs[axis] = float(ax_sum.peak_db + ax_sum.dc_gain_db - _db(t).max())
+        high = f >= 1.5 * fr
+        excess[axis] = float(np.max((_db(t[high]) - t_low) - (_db(g[high]) - g_low))) if np.any(high) else float("nan")
+        mean_t = np.mean(t[low])
+        dc[axis] = float(np.sign(mean_t.real) * abs(mean_t))
+    return {"peak_reduction_db": red, "peak_reduction_absolute_db": red_abs, "higher_mode_excess_db": excess,
+            "closed_loop_dc_gain": dc}
+
+
+def closed_loop_model_sweep(plant, gains: dict, feedthroughs: dict, rate_hz: float = 40e3, fmin_hz: float = 10.0,
+                            fmax_hz: float = 10e3, points: int = 1000) -> ClosedLoopSweep:
+    """Model method: discrete closed loop vs the continuous open-loop plant (module notes)."""
+    check_band(fmin_hz, fmax_hz, points)
+    open_loop = model_sweep(plant, fmin_hz, fmax_hz, points)
+    loop = discrete_closed_loop(plant, gains, feedthroughs, rate_hz)
+    f = open_loop.frf.frequency_hz
+    closed = FrequencyResponse(f, loop.frequency_response(f), None, "model")
+    metrics = compare(open_loop, closed)
+    dcg = loop.dc_gain()
+    metrics["closed_loop_dc_gain"] = {a: float(dcg[i, i]) for i, a in enumerate(AXES)}
+    return ClosedLoopSweep(method="model", open_loop=open_loop, closed_loop=closed, gains=dict(gains),
+                           feedthroughs=dict(feedthroughs), rate_hz=rate_hz, stable=loop.spectral_radius < 1.0,
+                           **metrics)
+
+
+def closed_loop_noise_sweep(stage, gains: dict, feedthroughs: dict, rate_hz: float = 40e3,
+                            config: NoiseExperiment = NoiseExperiment(), fmin_hz: float | None = None,
+                            fmax_hz: float | None = None) -> ClosedLoopSweep:
+    """Noise method: open loop and closed loop (IRC plugin) measured by the virtual experiment."""
+    from stagesim.irc.plugin import compile_with_irc, stage_irc_config
+
+    if stage.design is None or stage.spec is None:
+        raise InputError("design", "closed-loop noise sweeps need a TOML design (the controller takes its "
+                                   "sensor and amplifier gains from it)")
+    fmin_hz = config.band_hz[0] if fmin_hz is None else fmin_hz
+    fmax_hz = config.band_hz[1] if fmax_hz is None else fmax_hz
+    check_band(fmin_hz, fmax_hz)
+    design = stage.design
+    open_loop = noise_sweep(stage, config, fmin_hz, fmax_hz)
+    plant = stage_plant(stage)
+    bias, _ = _open_loop_drive(stage, plant)
+    # The DAC offset puts the stack at mid-range (the open-loop bias), so the loop works around the same
+    # operating point; a different seed keeps the controller's noise independent of the analyser's.
+    offset = float(bias[0] / design.charge_amplifier.voltage_gain)
+    configs = {a: stage_irc_config(design, gain=gains[a], feedthrough=feedthroughs[a], rate=rate_hz,
+                                   noise_rms=design.sensor.noise_rms / design.sensor.gain,
+                                   seed=config.seed + 1000 + i, offset=offset)
+               for i, a in enumerate(AXES)}
+    model = compile_with_irc(stage.spec, configs)
+    data = mujoco.MjData(model)
+    ol_state = static_equilibrium_state(stage.model, stage.linear, bias)
+    ol_data = mujoco.MjData(stage.model)
+    mujoco.mj_setState(stage.model, ol_data, ol_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    data.qpos[:] = ol_data.qpos
+    mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    initial = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, initial, spec)
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_piezo") for a in AXES]
+
+    def to_ctrl(r: np.ndarray) -> np.ndarray:
+        ctrl = np.zeros((len(r), model.nu))
+        for k, aid in enumerate(ids):
+            ctrl[:, aid] = r[:, k]
+        return ctrl
+
+    run = run_noise_experiment(model, initial, to_ctrl, ("x_sensor_pos", "y_sensor_pos"), design.sensor.gain,
+                               design.sensor.noise_rms, config)
+    closed = run.frf.band(fmin_hz, fmax_hz)
+    loop = discrete_closed_loop(plant, gains, feedthroughs, rate_hz)
+    return ClosedLoopSweep(method="noise", open_loop=open_loop, closed_loop=closed, gains=dict(gains),
+                           feedthroughs=dict(feedthroughs), rate_hz=rate_hz, stable=loop.spectral_radius < 1.0,
+                           simulated_s=run.simulated_s + open_loop.simulated_s,
+                           warnings={**(open_loop.warnings or {}), **run.warnings}, **compare(open_loop, closed))

@@ -1,0 +1,152 @@
+"""IRC design (Sec. IV, Steps 2-3) and the closed loop of the default stage (Fig. 13).
+
+Paper: Yong et al. 2009, Eq. (2), Table II, Fig. 11 (K = 4410 at D = -4), Fig. 13 (28 dB), closed-loop
+DC gain 0.4; ../shared/reference/targets.md.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from stagesim.cli import main
+from stagesim.exceptions import InputError
+from stagesim.irc.closed_loop import discrete_closed_loop
+from stagesim.irc.design import design_irc, design_stage_irc, max_feedthrough
+from stagesim.irc.sweep import closed_loop_model_sweep, closed_loop_noise_sweep
+from stagesim.sweep import stage_plant
+
+EQ2_DEN = [1.0, 137.6, 2.958e8]
+#: The printed numerator of Eq. (2), and the one that reproduces Table II's zeros of G (targets.md).
+NUMERATORS = {"printed": [-0.01, -1.376, 2.929e8], "table2": [-0.198, -1.376, 2.929e8]}
+
+
+def independent_max_damping_gain(num, den, d):
+    """Gain of maximum damping from numpy roots of s den(s) - k (num(s) + D den(s)) on a fine grid."""
+    num, den = np.asarray(num), np.asarray(den)
+    char_k = np.polyadd(np.polymul([1.0, 0.0], den), [0.0])
+    zeros_poly = np.polyadd(num, d * den)
+    ks = np.geomspace(100.0, 1e5, 20001)
+    best, best_k = -1.0, None
+    for k in ks:
+        p = np.roots(np.polysub(char_k, k * np.concatenate([[0.0], zeros_poly])))
+        pair = p[p.imag > 0]
+        if len(pair) == 0:
+            continue
+        z = -pair[0].real / abs(pair[0])
+        if z > best:
+            best, best_k = z, k
+    return best_k, best
+
+
+@pytest.mark.parametrize("which", ["printed", "table2"])
+def test_cli_tf_design_finds_the_paper_gain(which, capsys):
+    # Acceptance: |K| within 5 % of the paper's 4410 (Fig. 11) with the command typed exactly as in
+    # the issue, for both numerators. Measured: 4626 (+4.9 %) printed, 4465 (+1.2 %) Table II.
+    num = " ".join(f"{v:g}" for v in NUMERATORS[which])
+    code = main(["irc", "design", "--feedthrough", "-4", "--tf", num, "1 137.6 2.958e8", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert abs(data["gain"]) == pytest.approx(4410.0, rel=0.05)
+    assert data["gain"] < 0 and data["feedthrough"] == -4.0
+    for key in ("damping_ratio", "closed_loop_dc_gain", "peak_reduction_db"):
+        assert key in data
+    # Sec. IV: closed-loop DC gain G(0)/(G(0) + D) = 0.990 / -3.010, "0.4" and inverted in the paper.
+    assert data["closed_loop_dc_gain"] == pytest.approx(0.99019607 / (0.99019607 - 4.0), rel=1e-6)
+
+
+@pytest.mark.parametrize("which", ["printed", "table2"])
+def test_gain_search_agrees_with_an_independent_root_computation(which):
+    # Our search (python-control feedback poles, bounded scalar refinement) against a brute-force grid
+    # of numpy polynomial roots; the grid step is 0.035 %, so agreement to 0.1 % in k is the grid's.
+    d = design_irc(NUMERATORS[which], EQ2_DEN, -4.0)
+    k_ref, zeta_ref = independent_max_damping_gain(NUMERATORS[which], EQ2_DEN, -4.0)
+    assert abs(d.gain) == pytest.approx(k_ref, rel=1e-3)
+    assert d.damping_ratio == pytest.approx(zeta_ref, rel=1e-6)
+
+
+def test_feedthrough_limit_and_automatic_choice():
+    # Eq. (2): zeros of G + D are in the left half plane iff D < -G(0) = -0.990 (b1 = a1 b2 there).
+    assert max_feedthrough(NUMERATORS["printed"], EQ2_DEN) == pytest.approx(-2.929e8 / 2.958e8, rel=1e-12)
+    auto = design_irc(NUMERATORS["printed"], EQ2_DEN)
+    assert auto.feedthrough == pytest.approx(-4.0, rel=1e-12)  # the paper's ratio D / -G(0)
+    assert np.all(auto.zeros_with_feedthrough.real < 0)
+    # A model whose zeros need more: b1 > 0 raises D_max above -G(0); the choice follows 1.1 D_max.
+    num = [0.2, 1034.0, 2.645e8]
+    den = [1.0, 210.1, 2.86e8]
+    d = design_irc(num, den)
+    assert d.feedthrough == pytest.approx(1.1 * max_feedthrough(num, den), rel=1e-12)
+    assert np.all(d.zeros_with_feedthrough.real < 0)
+
+
+@pytest.mark.parametrize("args", [
+    ["--feedthrough", "-0.5", "--tf", "-0.01 -1.376 2.929e8", "1 137.6 2.958e8"],  # G + D non-minimum phase
+    ["--tf", "-0.01 abc 2.929e8", "1 137.6 2.958e8"],
+    ["--tf", "1 2", "1 -137.6 2.958e8"],  # unstable plant
+    ["--tf", "1", "1 137.6"],  # not second order
+])
+def test_cli_irc_design_bad_input_exits_2(args, capsys):
+    code = main(["irc", "design", *args, "--json"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+
+
+def test_cli_irc_design_plot(tmp_path, capsys):
+    png = tmp_path / "irc.png"
+    code = main(["irc", "design", "--tf", "-0.01 -1.376 2.929e8", "1 137.6 2.958e8", "--plot", str(png)])
+    assert code == 0 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+# ---------------------------------------------------------------------------------- default stage
+
+@pytest.fixture(scope="module")
+def stage_designs(default_stage):
+    return design_stage_irc(stage_plant(default_stage))
+
+
+def test_discrete_closed_loop_dc_gain_is_the_continuous_one(default_stage):
+    # At z = 1 the sampled loop has the continuous steady state T(0) = G(0) / (G(0) + D) per axis,
+    # up to the cross-coupling (|G_yx| ~ -35 dB changes the diagonal at the 1e-3 level).
+    plant = stage_plant(default_stage)
+    loop = discrete_closed_loop(plant, {"x": -4410.0, "y": -4410.0}, {"x": -4.0, "y": -4.0})
+    g0 = np.diag(plant.dc_gain())
+    np.testing.assert_allclose(np.diag(loop.dc_gain()), g0 / (g0 - 4.0), rtol=2e-3)
+
+
+def test_closed_loop_model_method_meets_the_acceptance(default_stage, stage_designs):
+    # Acceptance: peak reduced >= 25 dB on both axes (paper 28 dB), stable, no closed-loop peak above
+    # the open loop at the higher modes. Designed from the identified models, not tuned.
+    gains = {a: d.design.gain for a, d in stage_designs.items()}
+    feed = {a: d.design.feedthrough for a, d in stage_designs.items()}
+    res = closed_loop_model_sweep(stage_plant(default_stage), gains, feed)
+    assert res.stable
+    for axis in "xy":
+        assert res.peak_reduction_db[axis] >= 25.0
+        assert res.higher_mode_excess_db[axis] <= 0.0
+        # Closed-loop DC gain G(0)/(G(0)+D): inverted, about 0.3 (paper: 0.4).
+        assert -0.45 < res.closed_loop_dc_gain[axis] < -0.2
+
+
+@pytest.mark.slow
+def test_closed_loop_noise_method_with_the_plugin(default_stage, stage_designs):
+    # Fig. 13(b) in simulation: the compiled IRC plugin on both axes, measured by the noise experiment.
+    gains = {a: d.design.gain for a, d in stage_designs.items()}
+    feed = {a: d.design.feedthrough for a, d in stage_designs.items()}
+    res = closed_loop_noise_sweep(default_stage, gains, feed)
+    model = closed_loop_model_sweep(stage_plant(default_stage), gains, feed)
+    assert res.warnings == {}
+    for axis in "xy":
+        assert res.peak_reduction_db[axis] >= 25.0
+        assert res.higher_mode_excess_db[axis] <= 0.0
+        # The methods agree to 2 dB: the noise estimate of the lightly damped open-loop peak has the
+        # variance of 4 averages and a parabolic refinement over 5 Hz bins (measured 1.2 dB apart).
+        assert res.peak_reduction_db[axis] == pytest.approx(model.peak_reduction_db[axis], abs=2.0)
+
+
+def test_closed_loop_noise_needs_a_design(default_stage):
+    from stagesim.stage import load_stage
+
+    from conftest import DEFAULT_XML
+
+    with pytest.raises(InputError, match="TOML design"):
+        closed_loop_noise_sweep(load_stage(DEFAULT_XML), {"x": -4410.0, "y": -4410.0}, {"x": -4.0, "y": -4.0})
