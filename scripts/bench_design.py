@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _median_time(fn, repeats: int) -> float:
+def median_time(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -51,9 +51,9 @@ def bench_design(design_path: str | os.PathLike | None = None, variants: int = 2
     path = Path(design_path) if design_path else ROOT / "models" / "yong2009.toml"
     design = load_design(path)
     variables = [parse_vary(f"lever.pivot.thickness=0.8e-3:2.0e-3:{variants}", design)]
-    build_s = _median_time(lambda: build_stage(design), 9)
-    fast_s = _median_time(lambda: build_stage_fast(design), 15)
-    eval_s = _median_time(lambda: evaluate_values(design, {"axes.x.lever.pivot.thickness": 1.2e-3}), 15)
+    build_s = median_time(lambda: build_stage(design), 9)
+    fast_s = median_time(lambda: build_stage_fast(design), 15)
+    eval_s = median_time(lambda: evaluate_values(design, {"axes.x.lever.pivot.thickness": 1.2e-3}), 15)
 
     rates, startup, reference = {}, {}, None
     for w in workers:

@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -26,17 +25,8 @@ from stagesim.sweep import model_sweep, noise_sweep, stage_plant
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_design import bench_design  # noqa: E402  (scripts/ is not a package)
+from bench_design import bench_design, median_time  # noqa: E402  (scripts/ is not a package)
 from bench_plugin import bench_plugin  # noqa: E402
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main(argv=None) -> int:
