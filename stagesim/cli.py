@@ -350,6 +350,29 @@ def _report_closed_loop(args, result) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from stagesim.reproduce import reproduce, write_report
+    from stagesim.stage import load_stage
+
+    path = _resolve(args.design)
+    if path.suffix.lower() == ".xml":
+        raise InputError("design", f"reproduce needs a TOML design file, got MJCF {str(path)!r}")
+    stage = load_stage(path)
+    quiet = args.json
+
+    def progress(name):
+        if not quiet:
+            print(f"stagesim reproduce: {name} ...", file=sys.stderr, flush=True)
+
+    rep = reproduce(stage, str(path), args.out, args.only, progress)
+    report, results = write_report(rep, args.out)
+    if args.json:
+        print(json.dumps({"report": str(report), "results": str(results), **rep.to_json()}))
+    else:
+        print(f"wrote {report} and {results}")
+    return 0
+
+
 def _sweep_args(p):
     p.add_argument("--fmin-hz", type=float, default=10.0, help="lowest frequency [Hz] (default 10)")
     p.add_argument("--fmax-hz", type=float, default=10e3, help="highest frequency [Hz] (default 10000)")
@@ -426,6 +449,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(points=500)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_identify)
+
+    p = sub.add_parser("reproduce", help="the paper's chain on one stage: report.md, results.json, figures")
+    _design_arg(p)
+    p.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")
+    p.add_argument("--only", action="append", help="run only this section (repeatable)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the results)")
+    p.set_defaults(func=_cmd_reproduce)
 
     from stagesim.cli_design import register as register_design
 

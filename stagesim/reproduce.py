@@ -1,0 +1,316 @@
+"""The paper's chain on one stage: every published number beside the simulated one (``stagesim reproduce``).
+
+Yong, Aphale & Moheimani 2009: modes and statics (Sec. II), the frequency response and its
+identification (Sec. III, Fig. 7, Eq. (2)), the IRC design and the closed loop (Sec. IV, Figs. 11, 13).
+Each section computes its numbers into :class:`Row` objects (quantity, paper value, simulated value,
+unit, source); :func:`write_report` turns the same rows into ``report.md`` and ``results.json``, so the
+report's numbers are those of the JSON. Figures are written by :mod:`stagesim.plots`; computing and
+plotting stay apart.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from stagesim.exceptions import InputError
+
+__all__ = ["Row", "Section", "Reproduction", "reproduce", "write_report", "SECTIONS"]
+
+
+@dataclass(frozen=True)
+class Row:
+    """One compared quantity.
+
+    Attributes
+    ----------
+    key : str
+        Stable identifier (JSON key), e.g. ``first_mode_x_hz``.
+    quantity : str
+        Human-readable name.
+    paper : float or None
+        Published value (None if the paper gives none).
+    simulated : float
+        Our value.
+    unit : str
+        Unit of both values ("-" for ratios).
+    source : str
+        Where the paper's value comes from.
+    note : str
+        How the simulated value was obtained or what differs.
+    bound : str
+        "<" or ">" when the paper gives a bound, not a value (the difference is then "within"/"outside").
+    """
+
+    key: str
+    quantity: str
+    paper: float | None
+    simulated: float
+    unit: str
+    source: str
+    note: str = ""
+    bound: str = ""
+
+    @property
+    def within_bound(self) -> bool | None:
+        """For a paper bound ("<" or ">"): whether the simulated value meets it; else None."""
+        if not self.bound or self.paper is None:
+            return None
+        return self.simulated < self.paper if self.bound == "<" else self.simulated > self.paper
+
+    @property
+    def difference(self) -> float | None:
+        """simulated - paper, or None."""
+        return None if self.paper is None else self.simulated - self.paper
+
+    @property
+    def relative_difference(self) -> float | None:
+        """(simulated - paper) / |paper|, or None."""
+        if self.paper is None or self.paper == 0:
+            return None
+        return (self.simulated - self.paper) / abs(self.paper)
+
+
+@dataclass(frozen=True)
+class Section:
+    """A section of the report: its rows, figures written (relative paths) and extra data."""
+
+    name: str
+    title: str
+    rows: tuple[Row, ...]
+    figures: tuple[str, ...] = ()
+    data: dict = field(default_factory=dict)
+    text: str = ""
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """All sections of one run."""
+
+    design: str
+    sections: tuple[Section, ...]
+    versions: dict
+
+    def to_json(self) -> dict:
+        out = {"design": self.design, "versions": self.versions, "sections": {}}
+        for sec in self.sections:
+            out["sections"][sec.name] = {
+                "title": sec.title,
+                "rows": [{**asdict(r), "difference": r.difference, "relative_difference": r.relative_difference,
+                          "within_bound": r.within_bound} for r in sec.rows],
+                "figures": list(sec.figures), "data": sec.data,
+            }
+        return out
+
+
+# ------------------------------------------------------------------------------------------ sections
+
+def _modes_statics(stage, ctx) -> Section:
+    from stagesim.modes import compute_modes, in_plane_stage_mode, lever_twist_mode
+    from stagesim.statics import compute_statics
+
+    modal = compute_modes(stage.model, stage.linear, 30)
+    st = compute_statics(stage)
+    rows = [
+        Row("first_mode_x_hz", "first in-plane mode, x", 2730.0, in_plane_stage_mode(modal, "x").frequency_hz, "Hz",
+            "Sec. IV (measured)"),
+        Row("first_mode_y_hz", "first in-plane mode, y", 2730.0, in_plane_stage_mode(modal, "y").frequency_hz, "Hz",
+            "Sec. IV (measured)"),
+        Row("travel_x_m", "travel at 100 V, x", 25e-6, st.axes["x"].travel, "m", "Sec. III, Fig. 9"),
+        Row("travel_y_m", "travel at 100 V, y", 25e-6, st.axes["y"].travel, "m", "Sec. III, Fig. 9"),
+        Row("stiffness_ratio_x", "k_s / k_piezo, x", 0.20, st.axes["x"].structure_stiffness_ratio, "-",
+            "Sec. II-B (design rule)"),
+        Row("cross_axis_x", "cross-axis motion at full stroke, x drive", 0.02, st.axes["x"].cross_axis_ratio, "-",
+            "Fig. 9 (< 2 %)", "mechanism only, ideal axes", "<"),
+        Row("cross_axis_y", "cross-axis motion at full stroke, y drive", 0.02, st.axes["y"].cross_axis_ratio, "-",
+            "Fig. 9 (< 2 %)", "mechanism only, ideal axes", "<"),
+        Row("lever_twist_x_hz", "lever twisting mode, circular hinges, x", 6280.0,
+            lever_twist_mode(modal, "x").frequency_hz, "Hz", "Fig. 4b (FEA)"),
+        Row("safety_factor_yield", "minimum yield safety factor", None, st.min_safety_factor_yield, "-", "-",
+            f"critical flexure {st.critical_flexure}"),
+    ]
+    return Section("modes_statics", "Modes and statics (Sec. II)", tuple(rows))
+
+
+def _frequency_response(stage, ctx) -> Section:
+    from stagesim.plots import bode_2x2, save_figure
+    from stagesim.sweep import model_sweep, noise_sweep, stage_plant
+
+    plant = stage_plant(stage)
+    ctx["plant"] = plant
+    model = model_sweep(plant)
+    noise = noise_sweep(stage)
+    ctx["open_loop_noise"] = noise
+    rows = []
+    for method, res in (("model", model), ("noise", noise)):
+        s = res.summary
+        for a in "xy":
+            rows.append(Row(f"resonance_{a}_{method}_hz", f"dominant resonance, {a} ({method} method)", 2730.0,
+                            s.axes[a].resonance_hz, "Hz", "Sec. IV, Fig. 7"))
+            rows.append(Row(f"peak_{a}_{method}_db", f"peak above DC, {a} ({method} method)", 39.0,
+                            s.axes[a].peak_db, "dB", "Sec. IV (dynamic range)"))
+            rows.append(Row(f"dc_gain_{a}_{method}_db", f"DC gain, {a} ({method} method)", 0.0,
+                            s.axes[a].dc_gain_db, "dB", "Sec. III, Fig. 7"))
+        rows.append(Row(f"coupling_yx_{method}_db", f"low-frequency G_yx / G_xx ({method} method)", -35.0,
+                        s.cross_coupling_db["yx"], "dB", "Sec. III, Fig. 7", "y-sensor angle calibrated to it"))
+        rows.append(Row(f"coupling_xy_{method}_db", f"low-frequency G_xy / G_yy ({method} method)", -40.0,
+                        s.cross_coupling_db["xy"], "dB", "Sec. III, Fig. 7"))
+        rows.append(Row(f"coupling_yx_max_{method}_db", f"largest G_yx / G_xx in band ({method} method)", -35.0,
+                        s.cross_coupling_max_db["yx"], "dB", "Sec. III", "first two modes mixed (validation.md)"))
+    fig = "fig07_frf.png"
+    save_figure(bode_2x2([(noise.frf, "noise method"), (model.frf, "model method")],
+                         "Open-loop FRF r -> y (cf. Fig. 7)"), ctx["out"] / fig)
+    return Section("frequency_response", "Frequency response (Sec. III, Fig. 7)", tuple(rows), (fig,),
+                   {"noise_simulated_s": noise.simulated_s})
+
+
+def _identification(stage, ctx) -> Section:
+    from stagesim.identify import fit_mode_plus_constant, fit_second_order
+
+    frf = ctx["open_loop_noise"].frf
+    rows = []
+    eq2_wn = math.sqrt(2.958e8) / (2 * math.pi)
+    eq2_zeta = 137.6 / (2 * math.sqrt(2.958e8))
+    for i, a in enumerate("xy"):
+        g = frf.response[:, i, i]
+        for name, fit in (("second_order", fit_second_order(frf.frequency_hz, g)),
+                          ("mode_plus_constant", fit_mode_plus_constant(frf.frequency_hz, g))):
+            rows.append(Row(f"{name}_{a}_natural_frequency_hz", f"{name.replace('_', ' ')} fit, f_n, {a}", eq2_wn,
+                            fit.natural_frequency_hz, "Hz", "Eq. (2)", f"fit error {fit.fit_error:.3g}"))
+            rows.append(Row(f"{name}_{a}_damping_ratio", f"{name.replace('_', ' ')} fit, zeta, {a}", eq2_zeta,
+                            fit.damping_ratio, "-", "Eq. (2)"))
+    return Section("identification", "Identification from the noise-method FRF (Sec. IV, Eq. (2))", tuple(rows))
+
+
+def _irc(stage, ctx) -> Section:
+    from stagesim.irc.design import design_irc, design_stage_irc
+    from stagesim.irc.sweep import closed_loop_model_sweep, closed_loop_noise_sweep
+    from stagesim.plots import bode_2x2, save_figure
+
+    paper = design_irc([-0.01, -1.376, 2.929e8], [1, 137.6, 2.958e8], -4.0)
+    designs = design_stage_irc(ctx["plant"])
+    gains = {a: d.design.gain for a, d in designs.items()}
+    feed = {a: d.design.feedthrough for a, d in designs.items()}
+    model = closed_loop_model_sweep(ctx["plant"], gains, feed)
+    noise = closed_loop_noise_sweep(stage, gains, feed)
+    rows = [Row("eq2_gain", "IRC gain for Eq. (2), D = -4", -4410.0, paper.gain, "1/s", "Sec. IV, Fig. 11")]
+    for a in "xy":
+        rows += [
+            Row(f"feedthrough_{a}", f"feedthrough D, {a}", -4.0, feed[a], "-", "Sec. IV, Step 2"),
+            Row(f"gain_{a}", f"gain K, {a}", -4410.0, gains[a], "1/s", "Sec. IV, Step 3"),
+            Row(f"closed_loop_dc_gain_{a}", f"closed-loop DC gain, {a}", -0.4, noise.closed_loop_dc_gain[a], "-",
+                "Sec. IV (0.4, inverted)", "noise method"),
+            Row(f"peak_reduction_{a}_model_db", f"peak reduction, {a} (model method)", 28.0,
+                model.peak_reduction_db[a], "dB", "Fig. 13", "relative to DC"),
+            Row(f"peak_reduction_{a}_noise_db", f"peak reduction, {a} (noise method, plugin)", 28.0,
+                noise.peak_reduction_db[a], "dB", "Fig. 13(b)", "relative to DC"),
+        ]
+    fig = "fig13_closed_loop.png"
+    save_figure(bode_2x2([(noise.open_loop.frf, "open loop"), (noise.closed_loop, "closed loop (IRC)")],
+                         "Open vs closed loop, noise method (cf. Fig. 13b)"), ctx["out"] / fig)
+    return Section("irc", "Integral resonant control (Sec. IV, Figs. 11-13)", tuple(rows), (fig,),
+                   {"stable": bool(noise.stable), "mujoco_warnings": noise.warnings})
+
+
+#: Sections in report order: (name, function).
+SECTIONS: list[tuple[str, Callable]] = [
+    ("modes_statics", _modes_statics),
+    ("frequency_response", _frequency_response),
+    ("identification", _identification),
+    ("irc", _irc),
+]
+
+
+def reproduce(stage, design_path: str, out_dir: str | Path, only: list[str] | None = None,
+              progress: Callable[[str], None] | None = None) -> Reproduction:
+    """Run the sections (all, or `only`) on `stage`, writing figures into `out_dir`."""
+    import mujoco
+
+    import stagesim
+
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError("--out", f"cannot create {str(out)!r}: {err.strerror}") from err
+    names = [n for n, _ in SECTIONS]
+    for n in only or []:
+        if n not in names:
+            raise InputError("--only", f"unknown section {n!r} (known: {', '.join(names)})")
+    ctx = {"out": out}
+    sections = []
+    for name, fn in SECTIONS:
+        if only and name not in only and not _needed_by(name, only):
+            continue
+        if progress:
+            progress(name)
+        sections.append(fn(stage, ctx))
+    return Reproduction(design=design_path, sections=tuple(sections),
+                        versions={"stagesim": stagesim.__version__, "mujoco": mujoco.__version__})
+
+
+def _needed_by(name: str, only: list[str]) -> bool:
+    """Sections whose context later sections use."""
+    needs = {"identification": {"frequency_response"}, "irc": {"frequency_response"}}
+    return any(name in needs.get(o, set()) for o in only)
+
+
+def _fmt(v: float | None, unit: str) -> str:
+    if v is None:
+        return "-"
+    if unit == "m":
+        return f"{v * 1e6:.3f} µm"
+    if unit == "-":
+        return f"{v:.4g}"
+    return f"{v:.4g} {unit}"
+
+
+def write_report(rep: Reproduction, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``results.json`` and ``report.md`` (from the same rows) into `out_dir`; return their paths."""
+    out = Path(out_dir)
+    data = rep.to_json()
+    results = out / "results.json"
+    results.write_text(json.dumps(data, indent=1, default=_jsonable))
+    lines = [
+        "# stagesim reproduction of Yong, Aphale & Moheimani 2009",
+        "",
+        f"Design: `{rep.design}`. stagesim {rep.versions['stagesim']}, MuJoCo {rep.versions['mujoco']}. Every number "
+        "below is in `results.json` (same values, full precision). Difference = simulated − paper.",
+        "",
+    ]
+    for sec in rep.sections:
+        lines += [f"## {sec.title}", ""]
+        if sec.text:
+            lines += [sec.text, ""]
+        lines += ["| quantity | paper | simulated | difference | source | note |", "|---|---|---|---|---|---|"]
+        for r in sec.rows:
+            diff = "-"
+            paper = _fmt(r.paper, r.unit)
+            if r.bound:
+                paper = f"{r.bound} {paper}"
+                diff = "within" if r.within_bound else "**outside**"
+            elif r.relative_difference is not None and r.unit not in ("dB",):
+                diff = f"{r.relative_difference * 100:+.1f} %"
+            elif r.difference is not None:
+                diff = _fmt(r.difference, r.unit)
+            lines.append(f"| {r.quantity} | {paper} | {_fmt(r.simulated, r.unit)} | {diff} | "
+                         f"{r.source} | {r.note} |")
+        lines.append("")
+        for fig in sec.figures:
+            lines += [f"![{fig}]({fig})", ""]
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    return report, results
+
+
+def _jsonable(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
