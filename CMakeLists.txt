@@ -34,3 +34,4 @@ set_target_properties(mujoco::mujoco PROPERTIES
   INTERFACE_INCLUDE_DIRECTORIES "${MUJOCO_PACKAGE_DIR}/include")
 
 add_subdirectory(stagesim/plugins/irc)
+add_subdirectory(stagesim/plugins/piezo)

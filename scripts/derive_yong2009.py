@@ -20,6 +20,8 @@ Two properties the geometry cannot give are then calibrated from the paper's ide
     y-sensor misalignment in-plane angle of the y sensing axis that makes the measured low-frequency
                           cross-coupling |G_yx / G_xx| = -35 dB (Fig. 7); the smallest such angle is taken.
                           G_xy is left to the geometry (no x-sensor misalignment).
+    stack hysteresis      Prandtl-Ishlinskii play weights that give Fig. 8's loop widths, 12.6 % (voltage
+                          drive) and 1.6 % (charge drive), by scripts/calibrate_hysteresis.py (docs/drive.md).
 
 Every other number the model reports (amplification, cross-axis motion, stresses, all other modes, G_xy)
 is a consequence, not a fit. Run:  python scripts/derive_yong2009.py [--write]
@@ -41,6 +43,8 @@ from stagesim.modes import compute_modes, in_plane_stage_mode, lever_twist_mode
 from stagesim.stage import build_stage
 from stagesim.statics import compute_statics
 from stagesim.sweep import low_frequency_coupling_db, stage_plant
+
+from calibrate_hysteresis import calibrate as calibrated_hysteresis  # scripts/, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -192,6 +196,7 @@ def main(argv=None) -> int:
     params = np.round(fit.x / 1e-6) * 1e-6
     data = design_dict(params)
     data["damping"] = calibrated_damping()
+    data["piezo"] = {"hysteresis": calibrated_hysteresis()}
     # Rounded to 1 urad: the file stays readable and the coupling moves by < 0.01 dB.
     data["axes"]["y"] = {"sensor_misalignment": round(calibrated_sensor_misalignment(data), 6)}
     design = design_from_dict(data)
@@ -199,7 +204,8 @@ def main(argv=None) -> int:
     got["cross_coupling_db"] = low_frequency_coupling_db(stage_plant(build_stage(design)))
     report = {
         "free_parameters_m": dict(zip([f[0] for f in FREE], params.tolist())),
-        "calibrated": {"damping": data["damping"], "y_sensor_misalignment_rad": data["axes"]["y"]["sensor_misalignment"]},
+        "calibrated": {"damping": data["damping"], "y_sensor_misalignment_rad": data["axes"]["y"]["sensor_misalignment"],
+                       "piezo_hysteresis": data["piezo"]["hysteresis"]},
         "targets": TARGETS,
         "model": got,
         "twist_drop_hz": got["twist_hz"] - got["beam_hinge_twist_hz"],
@@ -213,6 +219,7 @@ def main(argv=None) -> int:
             "Inferred by least squares (2.73 kHz, 25 um, k_s/k_piezo = 0.2, twist 6.28 / 5.62 kHz, cross-axis\n"
             "<= 1.5 %): lever width and arms, lever hinge t and R, platform size, beam thickness.\n"
             "Calibrated from the identified plant: damping (Eq. 2), y-sensor misalignment (G_yx = -35 dB, Fig. 7).\n"
+            "Calibrated to Fig. 8: stack hysteresis (loop widths 12.6 % voltage / 1.6 % charge drive; docs/drive.md).\n"
             "See docs/model.md."
         )
         (ROOT / "models" / "yong2009.toml").write_text(design_to_toml(design, header))

@@ -8,8 +8,9 @@ __version__ = "0.1.0"
 
 
 def _register_plugins() -> None:
-    # Registers the compiled "stagesim.irc" actuator plugin with MuJoCo (stdlib-only import, no
-    # mujoco: this also runs inside `import mujoco`, through the mujoco.plugins entry point). A
+    # Registers the compiled "stagesim.irc" and "stagesim.piezo" actuator plugins with MuJoCo
+    # (stdlib-only import, no mujoco: this also runs inside `import mujoco`, through the
+    # mujoco.plugins entry point). A
     # missing or mismatched library is not an error here, so the pure-Python parts keep working; it is
     # raised as PluginLoadError by whatever needs the plugin (stagesim.irc.plugin).
     from stagesim.plugins import PluginLoadError, load

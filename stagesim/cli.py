@@ -458,8 +458,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_reproduce)
 
     from stagesim.cli_design import register as register_design
+    from stagesim.drive.cli import register as register_drive
 
     register_design(sub)
+    register_drive(sub)
     return parser
 
 

@@ -28,6 +28,7 @@ from stagesim.materials import Material, material_by_name
 
 __all__ = [
     "MaterialSpec",
+    "PiezoHysteresis",
     "PiezoStack",
     "ChargeAmplifier",
     "CapacitiveSensor",
@@ -47,9 +48,12 @@ __all__ = [
     "design_to_toml",
     "replace_key",
     "HINGE_TYPES",
+    "DRIVE_MODES",
 ]
 
 HINGE_TYPES = ("circular", "beam")
+#: Amplifier drive modes (``charge_amplifier.drive``).
+DRIVE_MODES = ("charge", "voltage")
 
 
 def _q(unit: str, *, positive: bool = True, doc: str = "") -> dict:
@@ -84,6 +88,27 @@ class MaterialSpec:
 
 
 @dataclass(frozen=True)
+class PiezoHysteresis:
+    """Rate-independent hysteresis of the stack: two Prandtl-Ishlinskii operators (docs/drive.md).
+
+    Each operator has ``plays`` play operators with thresholds spread evenly over half the stack's
+    voltage range and weights falling linearly with threshold; its total play weight is the one free
+    number (:func:`stagesim.drive.hysteresis.uniform_operator`). The dielectric operator maps stack voltage
+    to charge / capacitance (bypassed by charge drive); the residual operator maps charge / capacitance
+    to the displacement-producing voltage (present with both drives). 0 means no hysteresis. The default
+    stage's values are calibrated to Yong et al. 2009, Fig. 8 by ``scripts/calibrate_hysteresis.py``.
+    """
+
+    plays: int = field(default=10, metadata=_q("-", doc="play operators per Prandtl-Ishlinskii operator"))
+    dielectric_weight: float = field(
+        default=0.0, metadata=_q("-", positive=False, doc="total play weight, voltage -> charge")
+    )
+    residual_weight: float = field(
+        default=0.0, metadata=_q("-", positive=False, doc="total play weight, charge -> displacement")
+    )
+
+
+@dataclass(frozen=True)
 class PiezoStack:
     """Piezoelectric stack actuator; defaults are the PI P-888.50 of Yong et al. 2009, Table I."""
 
@@ -97,6 +122,7 @@ class PiezoStack:
     height: float = field(default=10e-3, metadata=_q("m"))
     voltage_min: float = field(default=0.0, metadata=_q("V", positive=False))
     voltage_max: float = field(default=100.0, metadata=_q("V"))
+    hysteresis: PiezoHysteresis = field(default_factory=PiezoHysteresis)
 
     @property
     def force_per_volt(self) -> float:
@@ -111,10 +137,27 @@ class PiezoStack:
 
 @dataclass(frozen=True)
 class ChargeAmplifier:
-    """Charge amplifier of Yong et al. 2009, Sec. III: 126 uC/V, equivalent voltage gain 10."""
+    """Charge amplifier of Yong et al. 2009, Sec. III: 126 uC/V, equivalent voltage gain 10.
+
+    ``drive`` selects charge drive (the paper's) or voltage drive (the same amplifier as a voltage
+    amplifier of gain ``voltage_gain``, Fig. 8's comparison); ``current_limit`` is the output current
+    limit |dq/dt| of either (an assumption, docs/drive.md: Sec. V limits the 400 Hz scans to 15 um "to
+    ascertain that the current limit of the charge amplifier is not exceeded").
+    """
 
     charge_gain: float = field(default=126e-6, metadata=_q("C/V"))
     voltage_gain: float = field(default=10.0, metadata=_q("V/V"))
+    drive: str = "charge"
+    current_limit: float = field(default=0.8, metadata=_q("A", doc="output current limit"))
+
+    @property
+    def load_capacitance(self) -> float:
+        """Stack capacitance C_p = charge_gain / voltage_gain [F] at which both gains agree.
+
+        An amplifier of charge gain g_q with an "equivalent voltage gain" g_v puts g_q r on a capacitance
+        that then holds g_v r volts: C_p = g_q / g_v = 126 uC/V / 10 = 12.6 uF for the paper's amplifier.
+        """
+        return self.charge_gain / self.voltage_gain
 
 
 @dataclass(frozen=True)
@@ -309,6 +352,12 @@ def _parse_scalar(value, tp, key: str, meta: dict):
         if meta.get("positive", True) and not value > 0.0:
             raise DesignError(key, f"must be > 0 {unit}, got {value!r} {unit}")
         return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise DesignError(key, f"must be an integer ({unit}), got {value!r}")
+        if meta.get("positive", True) and not value > 0:
+            raise DesignError(key, f"must be > 0 ({unit}), got {value!r}")
+        return value
     if tp is bool:
         if not isinstance(value, bool):
             raise DesignError(key, f"must be true or false, got {value!r}")
@@ -429,6 +478,24 @@ def _validate_hinge(h: HingeSpec, key: str, default_model: str) -> None:
                           f"unknown hinge model {model!r} (-); known: {known}")
 
 
+def _validate_hysteresis(p: PiezoStack) -> None:
+    from stagesim.drive.hysteresis import uniform_operator
+
+    h = p.hysteresis
+    if h.plays > 1000:
+        raise DesignError("piezo.hysteresis.plays", f"{h.plays} (-) is more than 1000 play operators")
+    for key in ("dielectric_weight", "residual_weight"):
+        weight = getattr(h, key)
+        if weight < 0.0:
+            raise DesignError(f"piezo.hysteresis.{key}", f"must be >= 0 (-), got {weight!r} (-)")
+        w0 = uniform_operator(h.plays, weight, p.voltage_max - p.voltage_min).weight0
+        if not w0 > 0.0:
+            raise DesignError(
+                f"piezo.hysteresis.{key}",
+                f"{weight!r} (-) leaves no linear part (w0 = {w0:.4g} must be > 0): too much hysteresis",
+            )
+
+
 def _validate_pair(p: BeamPairSpec, key: str) -> None:
     if p.spacing <= p.thickness:
         raise DesignError(
@@ -449,6 +516,10 @@ def validate_design(design: StageDesign) -> None:
     p = design.piezo
     if p.voltage_max <= p.voltage_min:
         raise DesignError("piezo.voltage_max", f"{p.voltage_max} V must exceed voltage_min {p.voltage_min} V")
+    _validate_hysteresis(p)
+    amp = design.charge_amplifier
+    if amp.drive not in DRIVE_MODES:
+        raise DesignError("charge_amplifier.drive", f"unknown drive {amp.drive!r} (-); known: charge, voltage")
     for name, axis in design.axes.items():
         prefix = f"axes.{name}"
         lever = axis.lever

@@ -1,9 +1,14 @@
-"""Compiled MuJoCo engine plugins of stagesim: finding and loading the shared library.
+"""Compiled MuJoCo engine plugins of stagesim: finding and loading the shared libraries.
 
-The library ``libstagesim_irc.so`` (sources in ``irc/``, built by the package's own install through
-scikit-build-core and CMake) registers the actuator plugin ``stagesim.irc`` when it is loaded. It is
-loaded at ``import stagesim`` and by MuJoCo itself at the end of ``import mujoco``, through the
-``mujoco.plugins`` entry point :func:`load`.
+Two libraries, built by the package's own install through scikit-build-core and CMake, each register
+one actuator plugin when loaded:
+
+* ``libstagesim_irc.so`` (sources in ``irc/``): ``stagesim.irc``, the sampled IRC controller;
+* ``libstagesim_piezo.so`` (sources in ``piezo/``): ``stagesim.piezo``, the piezo stack drive
+  (voltage or charge amplifier with current limit, Prandtl-Ishlinskii hysteresis).
+
+They are loaded at ``import stagesim`` and by MuJoCo itself at the end of ``import mujoco``, through
+the ``mujoco.plugins`` entry point :func:`load`.
 
 This module imports only the standard library (MuJoCo imports it while ``import mujoco`` is still
 running, so importing ``mujoco`` here would recurse).
@@ -15,26 +20,32 @@ import ctypes
 import importlib.metadata
 from pathlib import Path
 
-__all__ = ["IRC_PLUGIN_NAME", "PluginLoadError", "library_path", "load", "open_library", "last_error"]
+__all__ = [
+    "IRC_PLUGIN_NAME", "PIEZO_PLUGIN_NAME", "PLUGINS", "PluginLoadError", "library_path", "load",
+    "open_library", "last_error",
+]
 
 #: Name under which the IRC controller is registered with MuJoCo (``<plugin plugin="stagesim.irc">``).
 IRC_PLUGIN_NAME = "stagesim.irc"
+#: Name under which the piezo drive is registered with MuJoCo (``<plugin plugin="stagesim.piezo">``).
+PIEZO_PLUGIN_NAME = "stagesim.piezo"
 
-_LIBRARY = "libstagesim_irc.so"
-_VERSION_FILE = "stagesim_irc.mujoco-version"
-_NOT_BUILT = "stagesim's IRC plugin was not built; reinstall with a C++ compiler (pip install -e .)"
+#: Short name of each plugin -> its library file (``irc`` -> ``libstagesim_irc.so``).
+PLUGINS = {"irc": "libstagesim_irc.so", "piezo": "libstagesim_piezo.so"}
 
-_handle: ctypes.CDLL | None = None
+_NOT_BUILT = "a stagesim plugin library was not built; reinstall with a C++ compiler (pip install -e .)"
+
+_handles: dict[str, ctypes.CDLL] = {}
 
 
 class PluginLoadError(ImportError):
-    """The compiled plugin library is missing, or was built for another MuJoCo version."""
+    """A compiled plugin library is missing, or was built for another MuJoCo version."""
 
 
 def _search_dirs() -> list[Path]:
-    # The package's search path: in a wheel install one folder holding this file and the library; in
-    # a scikit-build-core editable install (redirect mode) the source folder, and the folder in
-    # site-packages where the library was installed, which the redirect finder lists as well.
+    # The package's search path: in a wheel install one folder holding this file and the libraries;
+    # in a scikit-build-core editable install (redirect mode) the source folder, and the folder in
+    # site-packages where the libraries were installed, which the redirect finder lists as well.
     dirs = [Path(p) for p in __path__]  # noqa: F821  (module attribute of a package)
     here = Path(__file__).resolve().parent
     if here not in dirs:
@@ -42,26 +53,40 @@ def _search_dirs() -> list[Path]:
     return dirs
 
 
-def library_path() -> Path:
-    """Path of the compiled IRC plugin library.
+def _base(path: Path) -> str:
+    # libstagesim_irc.so -> stagesim_irc: the stem of the version file and of the error symbol.
+    name = path.name
+    return name[3:-3] if name.startswith("lib") and name.endswith(".so") else path.stem
+
+
+def library_path(plugin: str = "irc") -> Path:
+    """Path of one compiled plugin library.
+
+    Parameters
+    ----------
+    plugin : str
+        ``"irc"`` or ``"piezo"`` (keys of :data:`PLUGINS`).
 
     Returns
     -------
     pathlib.Path
-        The first ``libstagesim_irc.so`` on the package's search path.
+        The first ``libstagesim_<plugin>.so`` on the package's search path.
 
     Raises
     ------
     PluginLoadError
         The library was not built (the package was installed without a C++ compiler or copied
         without its build).
+    KeyError
+        Unknown plugin name.
     """
+    library = PLUGINS[plugin]
     for folder in _search_dirs():
-        candidate = folder / _LIBRARY
+        candidate = folder / library
         if candidate.is_file():
             return candidate
     searched = ", ".join(str(d) for d in _search_dirs())
-    raise PluginLoadError(f"{_NOT_BUILT}; {_LIBRARY} not found in {searched}")
+    raise PluginLoadError(f"{_NOT_BUILT}; {library} not found in {searched}")
 
 
 def _running_mujoco_version() -> str | None:
@@ -74,28 +99,30 @@ def _running_mujoco_version() -> str | None:
     return None
 
 
-def load() -> ctypes.CDLL:
-    """Load the plugin library once, registering ``stagesim.irc`` with MuJoCo.
+def load() -> dict[str, ctypes.CDLL]:
+    """Load every plugin library once, registering ``stagesim.irc`` and ``stagesim.piezo``.
 
     Idempotent; this is the ``mujoco.plugins`` entry point (MuJoCo calls it with no argument at the
-    end of ``import mujoco``). The library links ``libmujoco.so.<version>`` of the mujoco wheel
-    through its RUNPATH (``$ORIGIN/../../mujoco``), so it may be loaded before or after mujoco.
+    end of ``import mujoco``). The libraries link ``libmujoco.so.<version>`` of the mujoco wheel
+    through their RUNPATH (``$ORIGIN/../../mujoco``), so they may be loaded before or after mujoco.
 
     Returns
     -------
-    ctypes.CDLL
-        The handle, kept for the life of the process (MuJoCo's registry points into the library).
+    dict of str to ctypes.CDLL
+        The handles by plugin short name, kept for the life of the process (MuJoCo's registry points
+        into the libraries).
 
     Raises
     ------
     PluginLoadError
-        The library is missing, or it was built against another MuJoCo version than the one
-        installed (the plugin ABI changes with every release); the message names both versions.
+        A library is missing, or it was built against another MuJoCo version than the one installed
+        (the plugin ABI changes with every release); the message names both versions. The libraries
+        found before the failing one stay loaded.
     """
-    global _handle
-    if _handle is None:
-        _handle = open_library(library_path())
-    return _handle
+    for plugin in PLUGINS:
+        if plugin not in _handles:
+            _handles[plugin] = open_library(library_path(plugin))
+    return dict(_handles)
 
 
 def open_library(path: Path) -> ctypes.CDLL:
@@ -104,8 +131,9 @@ def open_library(path: Path) -> ctypes.CDLL:
     Parameters
     ----------
     path : pathlib.Path
-        The ``libstagesim_irc.so`` to open; the file ``stagesim_irc.mujoco-version`` beside it holds
-        the MuJoCo version of the build.
+        The ``libstagesim_<name>.so`` to open; the file ``stagesim_<name>.mujoco-version`` beside it
+        holds the MuJoCo version of the build, and the library exports
+        ``stagesim_<name>_last_error``.
 
     Returns
     -------
@@ -119,7 +147,8 @@ def open_library(path: Path) -> ctypes.CDLL:
     path = Path(path)
     if not path.is_file():
         raise PluginLoadError(f"{_NOT_BUILT}; {path} does not exist")
-    version_file = path.with_name(_VERSION_FILE)
+    base = _base(path)
+    version_file = path.with_name(f"{base}.mujoco-version")
     built = version_file.read_text().strip() if version_file.is_file() else None
     running = _running_mujoco_version()
     if built is not None and running is not None and built != running:
@@ -129,27 +158,34 @@ def open_library(path: Path) -> ctypes.CDLL:
         )
     try:
         handle = ctypes.CDLL(str(path))
-    except OSError as err:
+        error = getattr(handle, f"{base}_last_error")
+    except (OSError, AttributeError) as err:
         raise PluginLoadError(
             f"cannot load {path} (built against MuJoCo {built or 'unknown'}, installed MuJoCo "
             f"{running or 'none'}): {err}; rebuild stagesim (pip install -e .)"
         ) from err
-    handle.stagesim_irc_last_error.restype = ctypes.c_char_p
-    handle.stagesim_irc_last_error.argtypes = []
+    error.restype = ctypes.c_char_p
+    error.argtypes = []
     return handle
 
 
-def last_error() -> str:
-    """Reason of the last failed ``stagesim.irc`` initialisation on this thread.
+def last_error(plugin: str = "irc") -> str:
+    """Reason of the last failed initialisation of a stagesim plugin instance on this thread.
 
     MuJoCo's compile error only says ``plugin->init failed``; the plugin writes why (key, value, unit)
     here and to ``mju_warning``.
+
+    Parameters
+    ----------
+    plugin : str
+        ``"irc"`` or ``"piezo"``.
 
     Returns
     -------
     str
         The message, or ``""`` if the last initialisation succeeded or the library is not loaded.
     """
-    if _handle is None:
+    handle = _handles.get(plugin)
+    if handle is None:
         return ""
-    return _handle.stagesim_irc_last_error().decode("utf-8", "replace")
+    return getattr(handle, f"stagesim_{plugin}_last_error")().decode("utf-8", "replace")

@@ -1,0 +1,300 @@
+"""Put the compiled piezo drive (MuJoCo plugin ``stagesim.piezo``) on the stacks of a stage model.
+
+:func:`compile_with_drive` turns the motor actuator ``<axis>_piezo`` of a stage spec into a
+``stagesim.piezo`` plugin actuator (same name, joint and gear [N/V]; one plugin instance
+``<axis>_drive`` per axis). Its ``ctrl`` becomes the amplifier input r [V] (open-loop or feedforward
+command), its force the displacement-producing stack voltage. With IRC configurations, each axis also
+gets the ``stagesim.irc`` controller on a second actuator ``<axis>_irc`` on the same joint with gear 0
+(its own force does nothing): its ``ctrl`` is the loop reference w [sensor V] and the drive adds the
+controller's held output r to its own ctrl. :func:`drive_state` reads an axis's drive state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+import mujoco
+
+from stagesim import plugins
+from stagesim.drive.hysteresis import STATE_FIELDS, DriveConfig, uniform_operator
+from stagesim.exceptions import ModelError
+from stagesim.irc.law import IrcConfig
+from stagesim.irc.plugin import actuator_name
+
+__all__ = [
+    "DriveState", "compile_with_drive", "controller_actuator_name", "drive_instance_name", "drive_spec",
+    "drive_state", "stage_drive_config",
+]
+
+
+def drive_instance_name(axis: str) -> str:
+    """Name of the drive plugin instance of `axis` (``x`` -> ``x_drive``)."""
+    return f"{axis}_drive"
+
+
+def controller_actuator_name(axis: str) -> str:
+    """Name of the gear-0 actuator carrying the IRC controller of `axis` (``x`` -> ``x_irc``)."""
+    return f"{axis}_irc"
+
+
+def _irc_instance_name(axis: str) -> str:
+    return f"{axis}_irc"
+
+
+def stage_drive_config(design, **overrides) -> DriveConfig:
+    """DriveConfig of a stage design: amplifier, rails and calibrated hysteresis.
+
+    Parameters
+    ----------
+    design : stagesim.design.StageDesign
+        Supplies ``charge_amplifier`` (drive, gains [V/V, C/V], current limit [A]; the stack
+        capacitance C_p = charge_gain / voltage_gain [F]) and ``piezo`` (rails voltage_min /
+        voltage_max [V], ``hysteresis``: plays and total play weights).
+    **overrides
+        Any :class:`DriveConfig` field, e.g. ``drive="voltage"`` (the command-line switch).
+
+    Returns
+    -------
+    DriveConfig
+    """
+    amp, stack = design.charge_amplifier, design.piezo
+    span = stack.voltage_max - stack.voltage_min
+    h = stack.hysteresis
+    base = DriveConfig(
+        drive=amp.drive, voltage_gain=amp.voltage_gain, charge_gain=amp.charge_gain,
+        capacitance=amp.load_capacitance, current_limit=amp.current_limit,
+        voltage_min=stack.voltage_min, voltage_max=stack.voltage_max,
+        dielectric=uniform_operator(h.plays, h.dielectric_weight, span),
+        residual=uniform_operator(h.plays, h.residual_weight, span),
+    )
+    return replace(base, **overrides)
+
+
+def _to_motor_plugin(act, instance) -> None:
+    # Same name, transmission and gear; a plain force actuator whose force the plugin writes.
+    act.dyntype = mujoco.mjtDyn.mjDYN_NONE
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.biastype = mujoco.mjtBias.mjBIAS_NONE
+    act.gainprm = [1.0] + [0.0] * (len(act.gainprm) - 1)
+    act.biasprm = [0.0] * len(act.biasprm)
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    act.plugin = instance
+
+
+def _actuator(spec: mujoco.MjSpec, axis: str):
+    try:
+        act = spec.actuator(actuator_name(axis))
+    except (KeyError, ValueError):
+        act = None
+    if act is None:
+        raise ModelError(f"axis {axis!r}: the stage has no actuator {actuator_name(axis)!r}")
+    return act
+
+
+def drive_spec(spec: mujoco.MjSpec, drive_configs: Mapping[str, DriveConfig],
+               irc_configs: Mapping[str, IrcConfig] | None = None) -> mujoco.MjSpec:
+    """Copy of a stage spec with the piezo drive (and optionally IRC) on the given axes.
+
+    Parameters
+    ----------
+    spec : mujoco.MjSpec
+        Stage spec with motor actuators ``<axis>_piezo`` on joints ``<axis>_piezo_extension`` and
+        sensors ``<axis>_sensor_pos``; not modified.
+    drive_configs : mapping of str to DriveConfig
+        Drive of each axis; its ``controller`` is set here (to ``<axis>_irc`` for the axes in
+        `irc_configs`, else None).
+    irc_configs : mapping of str to IrcConfig, optional
+        Controllers; every key must also be in `drive_configs`. ``sensor=None`` means
+        ``<axis>_sensor_pos``.
+
+    Returns
+    -------
+    mujoco.MjSpec
+        The copy. All drive instances are added before all controller instances, because the drive's
+        ``advance`` must run before the controller's (the plugin checks it).
+
+    Raises
+    ------
+    ModelError
+        An axis has no actuator ``<axis>_piezo``, or an IRC axis has no drive.
+    """
+    plugins.load()
+    irc_configs = dict(irc_configs or {})
+    missing = sorted(set(irc_configs) - set(drive_configs))
+    if missing:
+        raise ModelError(f"axes {missing}: an IRC controller needs the drive on the same axis "
+                         "(drive_configs has no entry)")
+    out = spec.copy()
+    out.activate_plugin(plugins.PIEZO_PLUGIN_NAME)
+    if irc_configs:
+        out.activate_plugin(plugins.IRC_PLUGIN_NAME)
+    for axis, config in drive_configs.items():
+        config = config.with_controller(_irc_instance_name(axis) if axis in irc_configs else None)
+        act = _actuator(out, axis)
+        instance = out.add_plugin(name=drive_instance_name(axis), plugin_name=plugins.PIEZO_PLUGIN_NAME,
+                                  active=True)
+        instance.config = config.plugin_config()
+        _to_motor_plugin(act, instance)
+    for axis, config in irc_configs.items():
+        if config.sensor is None:
+            config = replace(config, sensor=f"{axis}_sensor_pos")
+        piezo = _actuator(out, axis)
+        instance = out.add_plugin(name=_irc_instance_name(axis), plugin_name=plugins.IRC_PLUGIN_NAME,
+                                  active=True)
+        instance.config = config.plugin_config()
+        act = out.add_actuator(name=controller_actuator_name(axis), target=piezo.target,
+                               trntype=mujoco.mjtTrn.mjTRN_JOINT, gear=[0.0] * 6)
+        _to_motor_plugin(act, instance)
+    return out
+
+
+def _compile(modified: mujoco.MjSpec) -> mujoco.MjModel:
+    try:
+        return modified.compile()
+    except ValueError as err:
+        if "plugin->init failed" in str(err):
+            for name in ("piezo", "irc"):
+                reason = plugins.last_error(name)
+                if reason:
+                    raise ModelError(reason) from err
+        raise ModelError(f"cannot compile the stage with the piezo drive plugin: {err}") from err
+
+
+def compile_with_drive(spec: mujoco.MjSpec, drive_configs: Mapping[str, DriveConfig],
+                       irc_configs: Mapping[str, IrcConfig] | None = None) -> mujoco.MjModel:
+    """Compile a stage spec with the piezo drive plugin (and optionally IRC) on its axes.
+
+    Parameters
+    ----------
+    spec : mujoco.MjSpec
+        Stage spec (not modified).
+    drive_configs : mapping of str to DriveConfig
+        Drive of each axis (:func:`stage_drive_config` gives the design's).
+    irc_configs : mapping of str to IrcConfig, optional
+        IRC controller of some of those axes (:func:`stagesim.irc.plugin.stage_irc_config`).
+
+    Returns
+    -------
+    mujoco.MjModel
+        ``ctrl`` of ``<axis>_piezo``: amplifier input r [V] (added to the controller output);
+        ``ctrl`` of ``<axis>_irc``: IRC reference w [sensor V].
+
+    Raises
+    ------
+    ModelError
+        A plugin rejected a configuration (the message names the instance, key, value and unit,
+        e.g. ``config 'current_limit' = '-1' [A] must be > 0``) or the model did not compile.
+    stagesim.plugins.PluginLoadError
+        A plugin library is missing or built for another MuJoCo version.
+
+    Examples
+    --------
+    >>> stage = load_stage("models/yong2009.toml")                       # doctest: +SKIP
+    >>> cfg = stage_drive_config(stage.design, drive="voltage")          # doctest: +SKIP
+    >>> model = compile_with_drive(stage.spec, {"x": cfg, "y": cfg})     # doctest: +SKIP
+    """
+    return _compile(drive_spec(spec, drive_configs, irc_configs))
+
+
+@dataclass(frozen=True)
+class DriveState:
+    """Plugin state of one axis's drive (``MjData.plugin_state`` at the instance's address).
+
+    Attributes
+    ----------
+    r : float
+        Amplifier input of the last step [V] (ctrl + controller output).
+    voltage : float
+        Stack voltage v [V].
+    charge : float
+        Stack charge q [C].
+    linear_voltage : float
+        q / C_p [V].
+    effective_voltage : float
+        Displacement-producing voltage v_eff [V] (actuator force in stack volts; × gear = N).
+    current : float
+        Amplifier current of the last step [A].
+    n_current_limited : float
+        Steps since reset in which the current limit acted (saturation counter).
+    n_rail_clamped : float
+        Steps since reset in which the amplifier target was clamped to a rail.
+    n_steps : float
+        Steps since reset.
+    dielectric_plays : tuple of float
+        Plays of the dielectric operator (voltage drive) or of its inverse (charge drive) [V].
+    residual_plays : tuple of float
+        Plays of the residual operator [V].
+    """
+
+    r: float
+    voltage: float
+    charge: float
+    linear_voltage: float
+    effective_voltage: float
+    current: float
+    n_current_limited: float
+    n_rail_clamped: float
+    n_steps: float
+    dielectric_plays: tuple[float, ...]
+    residual_plays: tuple[float, ...]
+
+    @property
+    def saturated(self) -> bool:
+        """True if the current limit acted in any step since reset."""
+        return self.n_current_limited > 0
+
+
+def _plays(model: mujoco.MjModel, instance: int, key: str) -> int:
+    # The play count is the length of the thresholds list in the compiled model's plugin config.
+    n_total = int(model.plugin_statenum[instance]) - len(STATE_FIELDS)
+    text = _config_value(model, instance, key)
+    n = len(text.split())
+    if not 0 <= n <= n_total:  # pragma: no cover - the plugin's nstate counts the same way
+        raise ModelError(f"drive instance {instance}: {key} lists {n} plays, state holds {n_total}")
+    return n
+
+
+def _config_value(model: mujoco.MjModel, instance: int, key: str) -> str:
+    # mjModel stores the config of all instances as "key\0value\0..." in plugin_attr, per instance at
+    # plugin_attradr; the attribute order is the plugin's attribute table (README).
+    from stagesim.drive.hysteresis import UNITS
+
+    keys = list(UNITS)
+    start = int(model.plugin_attradr[instance])
+    end = int(model.plugin_attradr[instance + 1]) if instance + 1 < model.nplugin else len(model.plugin_attr)
+    raw = bytes(model.plugin_attr[start:end]).split(b"\0")
+    return raw[keys.index(key)].decode() if keys.index(key) < len(raw) else ""
+
+
+def drive_state(model: mujoco.MjModel, data: mujoco.MjData, axis: str) -> DriveState:
+    """Read the drive plugin state of `axis`.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        Model compiled by :func:`compile_with_drive`.
+    data : mujoco.MjData
+        Its data.
+    axis : str
+        Axis name (``x`` or ``y``).
+
+    Returns
+    -------
+    DriveState
+
+    Raises
+    ------
+    ModelError
+        The axis has no drive plugin instance.
+    """
+    instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, drive_instance_name(axis))
+    if instance < 0:
+        raise ModelError(f"axis {axis!r}: the model has no drive plugin instance "
+                         f"{drive_instance_name(axis)!r}")
+    adr = int(model.plugin_stateadr[instance])
+    n = int(model.plugin_statenum[instance])
+    values = [float(v) for v in data.plugin_state[adr:adr + n]]
+    nfix = len(STATE_FIELDS)
+    nd = _plays(model, instance, "dielectric_thresholds")
+    return DriveState(*values[:nfix], tuple(values[nfix:nfix + nd]), tuple(values[nfix + nd:]))
