@@ -458,10 +458,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_reproduce)
 
     from stagesim.cli_design import register as register_design
+    from stagesim.cli_scan import register as register_scan
     from stagesim.drive.cli import register as register_drive
 
     register_design(sub)
     register_drive(sub)
+    register_scan(sub)
     return parser
 
 

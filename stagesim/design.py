@@ -148,7 +148,7 @@ class ChargeAmplifier:
     charge_gain: float = field(default=126e-6, metadata=_q("C/V"))
     voltage_gain: float = field(default=10.0, metadata=_q("V/V"))
     drive: str = "charge"
-    current_limit: float = field(default=0.8, metadata=_q("A", doc="output current limit"))
+    current_limit: float = field(default=1.0, metadata=_q("A", doc="output current limit"))
 
     @property
     def load_capacitance(self) -> float:

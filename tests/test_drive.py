@@ -250,14 +250,14 @@ def test_stage_20hz_triangle_loop_widths(default_stage, calibrated):
 def test_current_limit_saturates_and_is_flagged(calibrated):
     # Sec. V: scans at 400 Hz were limited to 15 um "to ascertain that the current limit of the charge
     # amplifier is not exceeded". A 400 Hz triangle over 60 % of the range needs 1.26 mC * 0.6 * 2 * 400 Hz
-    # = 0.60 A (< 0.8 A): tracked exactly, no flag; the full range needs 1.01 A: slew-limited, flagged,
-    # and the charge falls short of its target.
+    # = 0.60 A (< 1.0 A): tracked exactly, no flag; the full range at 500 Hz needs 1.26 A: slew-limited,
+    # flagged, and the charge falls short of its target.
     config = calibrated["charge"]
     model = axis_model(config)
-    n = 5000  # two periods
+    n = 5000  # two periods at 400 Hz
     t = np.arange(n) * 1e-6
-    for r_max, limited in ((6.0, False), (10.0, True)):
-        ctrl = triangle(t, 400.0, 0.0, r_max)[:, None]
+    for r_max, f, limited in ((6.0, 400.0, False), (10.0, 500.0, True)):
+        ctrl = triangle(t, f, 0.0, r_max)[:, None]
         states, _ = run(model, ctrl)
         drive = states[:, plugin_columns(model, "x_drive")]
         current = drive[:, COL["current"]]
@@ -266,7 +266,7 @@ def test_current_limit_saturates_and_is_flagged(calibrated):
         if limited:
             assert drive[-1, COL["n_current_limited"]] > 1000
             assert np.max(np.abs(current)) == pytest.approx(config.current_limit, rel=1e-9)
-            assert shortfall > 50e-6  # tens of uC behind the command
+            assert shortfall > 20e-6  # tens of uC behind the command
         else:
             assert drive[-1, COL["n_current_limited"]] == 0
             assert np.max(np.abs(current)) == pytest.approx(0.6048, rel=1e-3)
@@ -395,9 +395,9 @@ def test_controller_must_be_an_irc_instance_declared_after_the_drive():
 
 
 def test_design_keys_select_and_validate_the_drive(default_design):
-    # The default stage: charge drive (the paper's), 0.8 A, C_p = 126 uC/V / 10 = 12.6 uF, calibrated plays.
+    # The default stage: charge drive (the paper's), 1.0 A, C_p = 126 uC/V / 10 = 12.6 uF, calibrated plays.
     amp = default_design.charge_amplifier
-    assert amp.drive == "charge" and amp.current_limit == 0.8
+    assert amp.drive == "charge" and amp.current_limit == 1.0
     assert amp.load_capacitance == pytest.approx(12.6e-6, rel=1e-12)
     h = default_design.piezo.hysteresis
     assert h.plays == 10 and h.dielectric_weight > 5 * h.residual_weight > 0

@@ -1,0 +1,196 @@
+"""``stagesim scan``: a triangular scan simulated in MuJoCo (argument parsing and output only).
+
+The work is done by :mod:`stagesim.scan`; the guide is ``docs/scans.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["register", "scan_json", "write_scan_csv"]
+
+#: Library keys -> command-line options, for error messages.
+_OPTION = {
+    "frequency_hz": "--freq-hz", "range_m": "--range-m", "axis": "--axis", "controller": "--controller",
+    "drive": "--drive", "periods": "--periods", "band_hz": "--band-hz", "rate_hz": "--rate-hz",
+    "settle_s": "--settle-s",
+}
+
+
+def register(sub) -> None:
+    """Add the ``scan`` command to the CLI's subparsers `sub`."""
+    from stagesim.scan.feedforward import DEFAULT_BAND_HZ
+    from stagesim.scan.model import CONTROLLERS, DRIVES
+
+    p = sub.add_parser("scan", help="triangular scan simulated in MuJoCo (Figs. 10, 14, 15; docs/scans.md)")
+    p.add_argument("design", nargs="?", default=None,
+                   help="design TOML or MJCF .xml (default: models/yong2009.toml; IRC needs a TOML design)")
+    p.add_argument("--freq-hz", type=float, default=100.0, help="triangle frequency [Hz] (default 100)")
+    p.add_argument("--range-m", type=float, default=15e-6, help="peak-to-peak range [m] (default 15e-6, Sec. V)")
+    p.add_argument("--axis", default="x", metavar="x|y|xy",
+                   help="scanned axes; xy: raster, x fast, y a slow ramp over the frame (default x)")
+    p.add_argument("--controller", default="irc+ff", metavar="|".join(CONTROLLERS),
+                   help="feedback and feedforward (default irc+ff)")
+    p.add_argument("--drive", default="charge", metavar="|".join(DRIVES),
+                   help="piezo drive (default charge)")
+    p.add_argument("--no-hysteresis", action="store_true", help="linear stack: the drive without its hysteresis")
+    p.add_argument("--periods", type=int, default=3, help="periods after settling; the first is not measured "
+                                                          "(default 3)")
+    p.add_argument("--settle-s", type=float, default=None,
+                   help="settling time before the periods [s] (default: 5 time constants of the loop's "
+                        "resonant modes, whole periods)")
+    p.add_argument("--band-hz", type=float, default=DEFAULT_BAND_HZ,
+                   help=f"inversion band upper edge [Hz] (default {DEFAULT_BAND_HZ:g}, Sec. V)")
+    p.add_argument("--rate-hz", type=float, default=40e3, help="controller/DAC/ADC rate [Hz] (default 40000)")
+    p.add_argument("--gain", type=float, default=None, help="IRC gain K [1/s] for both axes (default: designed)")
+    p.add_argument("--feedthrough", type=float, default=None, help="IRC feedthrough D (default: designed)")
+    p.add_argument("--seed", type=int, default=0, help="sensor-noise seed (default 0)")
+    p.add_argument("--plot", metavar="F.png", help="write reference vs measured and the error (Figs. 10, 14, 15)")
+    p.add_argument("--csv", metavar="F", help="write the time series (one row per controller sample)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_scan)
+
+
+def scan_json(result, metrics) -> dict:
+    """The JSON summary of a scan (keys documented in docs/scans.md)."""
+    s = result.settings
+    fast = result.pattern.fast_axis
+    am = metrics.axes[fast]
+    ff = result.feedforward
+    sat_axes = [a for a, tr in result.axes.items() if bool(tr.saturated.any())]
+    return {
+        "frequency_hz": s.frequency_hz, "range_m": s.range_m, "axis": s.axis, "controller": s.controller,
+        "drive": s.drive, "periods": s.periods, "settle_s": result.settle_s,
+        "metrics_start_s": result.metrics_start_s, "fast_axis": fast,
+        "rms_error_m": am.rms_error_m, "max_error_m": am.max_error_m, "rms_error_percent": am.rms_error_percent,
+        "rms_error_percent_full_range": am.rms_error_percent_full_range,
+        "central_span_m": am.central_span_m, "residual_oscillation_m": am.residual_oscillation_m,
+        "cross_axis_error_m": metrics.cross_axis_error_m,
+        "harmonics_used": result.harmonics_used,
+        "odd_harmonics_used": ff[fast].odd_harmonics_used if fast in ff else None,
+        "band_hz": s.band_hz if ff else None,
+        "saturated": metrics.saturated, "saturated_axes": sat_axes,
+        "axes": {a: {**m.to_json(), "harmonics_used": ff[a].harmonics_used if a in ff else None,
+                     "odd_harmonics_used": ff[a].odd_harmonics_used if a in ff else None,
+                     "frequency_hz": result.pattern.triangles[a].frequency_hz}
+                 for a, m in metrics.axes.items()},
+        "resonance_hz": dict(result.resonance_hz), "gain": dict(result.gains) or None,
+        "feedthrough": dict(result.feedthroughs) or None, "rate_hz": s.rate_hz,
+        "simulated_s": result.simulated_s, "wall_s": result.wall_s, "steps": result.steps,
+        "mujoco_warnings": dict(result.mujoco_warnings),
+    }
+
+
+def write_scan_csv(result, path: str) -> None:
+    """One row per controller sample: time, metrics window flag, then every signal of both axes."""
+    from stagesim.exceptions import InputError
+
+    cols = ["reference_m", "measured_m", "position_m", "error_m", "loop_reference_v", "controller_output_v",
+            "amplifier_command_v", "stack_voltage_v", "saturated"]
+    fields = ["reference", "measured", "position", "error", "loop_reference", "controller_output",
+              "amplifier_command", "stack_voltage", "saturated"]
+    header = ["time_s", "metric_window"] + [f"{a}_{c}" for a in ("x", "y") for c in cols]
+    arrays = [result.time, result.metric_mask.astype(int)]
+    for a in ("x", "y"):
+        tr = result.axes[a]
+        for fld in fields:
+            v = getattr(tr, fld)
+            arrays.append(v.astype(int) if v.dtype == bool else v)
+    out = Path(path)
+    table = np.column_stack([np.asarray(v, dtype=float) for v in arrays])
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        np.savetxt(out, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    except OSError as err:
+        raise InputError("--csv", f"cannot write {str(out)!r}: {err.strerror}") from err
+
+
+def _check_options(args) -> None:
+    from stagesim.exceptions import InputError
+    from stagesim.scan.model import check_controller, check_drive
+    from stagesim.scan.reference import AXIS_PATTERNS
+
+    if not (math.isfinite(args.freq_hz) and args.freq_hz > 0):
+        raise InputError("--freq-hz", f"must be a positive frequency, got {args.freq_hz!r} Hz")
+    if not (math.isfinite(args.range_m) and args.range_m > 0):
+        raise InputError("--range-m", f"must be a positive peak-to-peak range, got {args.range_m!r} m")
+    if args.axis not in AXIS_PATTERNS:
+        raise InputError("--axis", f"unknown scan axes {args.axis!r} (choose from {', '.join(AXIS_PATTERNS)})")
+    try:
+        check_controller(args.controller)
+        check_drive(args.drive)
+    except InputError as err:
+        raise InputError(_OPTION[err.key], str(err).split(": ", 1)[1]) from None
+    if args.periods < 2:
+        raise InputError("--periods", f"need at least 2 periods (the first is the transient), got {args.periods}")
+
+
+def _cmd_scan(args) -> int:
+    from stagesim.cli import default_design_path
+    from stagesim.exceptions import InputError
+    from stagesim.scan.metrics import scan_metrics
+    from stagesim.scan.simulate import ScanSettings, run_scan
+    from stagesim.stage import load_stage
+    from stagesim.sweep import stage_plant
+
+    _check_options(args)
+    stage = load_stage(Path(args.design) if args.design else default_design_path())
+    settings = ScanSettings(frequency_hz=args.freq_hz, range_m=args.range_m, axis=args.axis,
+                            controller=args.controller, drive=args.drive, hysteresis=not args.no_hysteresis,
+                            periods=args.periods,
+                            band_hz=args.band_hz, rate_hz=args.rate_hz, settle_s=args.settle_s, seed=args.seed)
+    plant = stage_plant(stage)
+    gains = feed = None
+    if args.gain is not None or args.feedthrough is not None:
+        from stagesim.irc.design import design_stage_irc
+
+        designs = None
+        if args.gain is None or args.feedthrough is None:
+            designs = design_stage_irc(plant, args.feedthrough)
+        gains = {a: args.gain if args.gain is not None else designs[a].design.gain for a in ("x", "y")}
+        feed = {a: args.feedthrough if args.feedthrough is not None else designs[a].design.feedthrough
+                for a in ("x", "y")}
+    try:
+        result = run_scan(stage, settings, plant=plant, gains=gains, feedthroughs=feed)
+    except InputError as err:
+        if err.key in _OPTION:
+            raise InputError(_OPTION[err.key], str(err).split(": ", 1)[1]) from None
+        raise
+    metrics = scan_metrics(result)
+    if metrics.saturated:
+        axes = ", ".join(a for a, tr in result.axes.items() if tr.saturated.any())
+        n = sum(int(tr.saturated.sum()) for tr in result.axes.values())
+        print(f"stagesim: warning: the DAC or ADC saturated on axis {axes} ({n} samples): the stack reached its "
+              "voltage limit; the errors include the clipping", file=sys.stderr)
+    if result.mujoco_warnings:
+        print(f"stagesim: warning: MuJoCo warnings during the scan: {result.mujoco_warnings}", file=sys.stderr)
+    if args.csv:
+        write_scan_csv(result, args.csv)
+    if args.plot:
+        from stagesim.plots import save_figure
+        from stagesim.scan.plot import scan_figure
+
+        save_figure(scan_figure(result, metrics), args.plot)
+    out = scan_json(result, metrics)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{settings.controller} scan, {settings.drive} drive, {settings.frequency_hz:g} Hz, "
+          f"{settings.range_m * 1e6:g} um p-p on {settings.axis}; settled {result.settle_s * 1e3:.1f} ms, "
+          f"measured from {result.metrics_start_s * 1e3:.1f} ms to {result.simulated_s * 1e3:.1f} ms")
+    if out["harmonics_used"] is not None:
+        print(f"feedforward: harmonics up to order {out['harmonics_used']} within {settings.band_hz:g} Hz "
+              f"({out['odd_harmonics_used']} odd harmonics used)")
+    for a, m in metrics.axes.items():
+        print(f"{a}: RMS error {m.rms_error_m * 1e9:.1f} nm ({m.rms_error_percent:.3f} % of "
+              f"{m.central_span_m * 1e6:.2f} um), max {m.max_error_m * 1e9:.1f} nm, residual oscillation "
+              f"{m.residual_oscillation_m * 1e9:.1f} nm")
+    if metrics.cross_axis_error_m is not None:
+        print(f"cross-axis motion (RMS): {metrics.cross_axis_error_m * 1e9:.1f} nm")
+    print(f"saturated: {'yes' if metrics.saturated else 'no'}; {result.steps} steps in {result.wall_s:.1f} s")
+    return 0

@@ -1,0 +1,179 @@
+"""Tracking metrics of a simulated scan, as Yong et al. 2009 report them (Sec. V, Tables III and IV).
+
+Window: the samples after the settling time and the first period (:attr:`ScanResult.metric_mask`).
+Per moving axis, with e = measured - reference (the sensor's view, noise and ADC included, like the
+paper's measurement):
+
+* central range: samples whose reference lies in the middle `central_fraction` (90 %) of its span,
+  |ref| <= 0.45 R, i.e. 13.5 um of a 15 um scan ("90 % of the scanning range (13.5 um)"): the
+  turn-arounds are excluded;
+* ``rms_error_m``, ``max_error_m``: RMS and largest |e| over the central range [m];
+* ``rms_error_percent``: 100 x RMS / (0.9 R), the paper's Table IV for IRC + feedforward (its
+  open-loop row divides by the full 15 um instead, ``rms_error_percent_full_range``);
+* ``residual_oscillation_m``: RMS of e band-passed around the first resonance f_r of the axis
+  (4th-order Butterworth, zero phase, f_r / 1.5 - 1.5 f_r) over the whole window (turn-arounds
+  included): the ringing of Fig. 10, apart from the slow tracking error;
+* ``cross_axis_error_m`` (single-axis scans): RMS of the other axis's measured motion about its
+  operating point over the scanned axis's central range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from stagesim.exceptions import InputError
+
+__all__ = ["AxisMetrics", "ScanMetrics", "residual_oscillation", "scan_metrics"]
+
+#: Band of the residual oscillation around the first resonance f_r: [f_r / 1.5, 1.5 f_r].
+RESONANCE_BAND_FACTOR = 1.5
+
+
+@dataclass(frozen=True)
+class AxisMetrics:
+    """Tracking metrics of one moving axis (module notes).
+
+    Attributes
+    ----------
+    rms_error_m, max_error_m : float
+        Over the central range [m].
+    rms_error_percent : float
+        RMS / central span [%].
+    rms_error_percent_full_range : float
+        RMS / full range [%].
+    residual_oscillation_m : float
+        RMS of the band-passed error [m].
+    central_span_m : float
+        central_fraction x range [m].
+    samples : int
+        Samples in the central range.
+    """
+
+    rms_error_m: float
+    max_error_m: float
+    rms_error_percent: float
+    rms_error_percent_full_range: float
+    residual_oscillation_m: float
+    central_span_m: float
+    samples: int
+
+    def to_json(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class ScanMetrics:
+    """Metrics of a scan: per moving axis, the fast axis's at the top level.
+
+    Attributes
+    ----------
+    axes : dict of str to AxisMetrics
+        Moving axes.
+    fast_axis : str
+        The axis whose metrics are the scan's.
+    cross_axis_error_m : float or None
+        Single-axis scans: RMS motion of the other axis [m]; None for ``xy``.
+    saturated : bool
+        A DAC or ADC saturated anywhere in the record.
+    """
+
+    axes: dict
+    fast_axis: str
+    cross_axis_error_m: float | None
+    saturated: bool
+
+    @property
+    def rms_error_m(self) -> float:
+        return self.axes[self.fast_axis].rms_error_m
+
+    @property
+    def max_error_m(self) -> float:
+        return self.axes[self.fast_axis].max_error_m
+
+    @property
+    def rms_error_percent(self) -> float:
+        return self.axes[self.fast_axis].rms_error_percent
+
+    @property
+    def residual_oscillation_m(self) -> float:
+        return self.axes[self.fast_axis].residual_oscillation_m
+
+
+def residual_oscillation(error: np.ndarray, rate_hz: float, resonance_hz: float,
+                         factor: float = RESONANCE_BAND_FACTOR) -> float:
+    """RMS of `error` band-passed to [f_r / factor, f_r factor] (Butterworth, 4th order, zero phase).
+
+    Parameters
+    ----------
+    error : (n,) float
+        Contiguous, uniformly sampled error [m].
+    rate_hz : float
+        Its sampling rate [Hz].
+    resonance_hz : float
+        Centre f_r [Hz].
+    factor : float
+        Band edges f_r / factor and f_r factor.
+
+    Returns
+    -------
+    float
+        RMS [m].
+    """
+    lo, hi = resonance_hz / factor, resonance_hz * factor
+    if not hi < 0.5 * rate_hz:
+        raise InputError("resonance_hz", f"band {lo:g} - {hi:g} Hz must lie below the Nyquist frequency "
+                                         f"{0.5 * rate_hz:g} Hz")
+    sos = signal.butter(4, [lo, hi], btype="bandpass", fs=rate_hz, output="sos")
+    error = np.asarray(error, dtype=float)
+    if error.size < 2:
+        return float("nan")
+    # scipy's default edge padding (27 samples here), shortened for records of few samples.
+    padlen = min(3 * (2 * len(sos) + 1 - min((sos[:, 2] == 0).sum(), (sos[:, 5] == 0).sum())), error.size - 1)
+    return float(np.sqrt(np.mean(signal.sosfiltfilt(sos, error, padlen=padlen) ** 2)))
+
+
+def scan_metrics(result, central_fraction: float = 0.9) -> ScanMetrics:
+    """Metrics of a :class:`stagesim.scan.simulate.ScanResult` (module notes).
+
+    Parameters
+    ----------
+    result : ScanResult
+        The scan.
+    central_fraction : float
+        Fraction of the span kept around the centre (paper: 0.9).
+
+    Returns
+    -------
+    ScanMetrics
+    """
+    if not 0 < central_fraction <= 1:
+        raise InputError("central_fraction", f"must be in (0, 1], got {central_fraction!r}")
+    window = result.metric_mask
+    rate = 1.0 / (result.time[1] - result.time[0])
+    out = {}
+    central = {}
+    for a, tri in result.pattern.triangles.items():
+        tr = result.axes[a]
+        half = 0.5 * central_fraction * tri.range_m
+        sel = window & (np.abs(tr.reference) <= half * (1 + 1e-12))
+        central[a] = sel
+        e = tr.error[sel]
+        if e.size == 0:
+            raise InputError("periods", "no sample of the central range in the metrics window")
+        rms = float(np.sqrt(np.mean(e ** 2)))
+        out[a] = AxisMetrics(rms_error_m=rms, max_error_m=float(np.max(np.abs(e))),
+                             rms_error_percent=100.0 * rms / (central_fraction * tri.range_m),
+                             rms_error_percent_full_range=100.0 * rms / tri.range_m,
+                             residual_oscillation_m=residual_oscillation(tr.error[window], rate,
+                                                                         result.resonance_hz[a]),
+                             central_span_m=float(central_fraction * tri.range_m), samples=int(e.size))
+    fast = result.pattern.fast_axis
+    cross = None
+    if result.pattern.axis in ("x", "y"):
+        other = "y" if fast == "x" else "x"
+        m = result.axes[other].measured[central[fast]]
+        cross = float(np.sqrt(np.mean(m ** 2)))
+    return ScanMetrics(axes=out, fast_axis=fast, cross_axis_error_m=cross, saturated=result.saturated)

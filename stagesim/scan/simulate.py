@@ -1,0 +1,565 @@
+"""Triangular scans simulated in MuJoCo: the virtual version of Yong et al. 2009, Figs. 10, 14, 15.
+
+:func:`run_scan` builds the scan model (:func:`stagesim.scan.model.build_scan_model`), computes the
+input of every controller sample and rolls the physics out at the model's own timestep
+(``mujoco.rollout``, chunks of 10 000 steps, GIL released), from the static equilibrium at the
+operating point. Signal chain per axis, sample k at t_k = k T (T = 1 / 40 kHz):
+
+* reference: the triangle about the operating point [m] (:mod:`stagesim.scan.reference`);
+* input: ``open-loop`` r_k = r0 + tri / (s H_ii(0)); ``open-loop+ff`` r_k = r0 + inversion of the sampled
+  plant; ``irc`` w_k = w0 + tri / (s T_ii(0)); ``irc+ff`` w_k = w0 + inversion of the discrete closed
+  loop (:mod:`stagesim.scan.feedforward`; s the sensor gain, r0 the mid-range amplifier input, w0 the
+  operating point in sensor volts);
+* DAC: r quantised (16 bit, +-10 V, round half up), clamped to the stack range (0 - 10 V of amplifier
+  input = 0 - 100 V on the stack) and held for T; in closed loop by the IRC plugin, in open loop by this
+  module with the same quantiser;
+* ADC: y_k = Q(p(t_k) / s + n_k), p the sensor's displacement, n_k white noise of ``sensor.noise_rms``
+  (1 nm); in closed loop the plugin's own measurement (its state), in open loop seeded numpy noise;
+* measured displacement: s y_k minus the operating point; error = measured - reference.
+
+Timeline: ``settle_s`` of settling, then N periods of the fast triangle. The input and the reference
+are faded in with a raised cosine over the first period (``fade_in``), so the stage is not kicked from
+rest; the metrics (:mod:`stagesim.scan.metrics`) use only the time after the settling time and the
+first period, when the fade-in and the start transient are over. The default settling time is five
+time constants 1 / (zeta omega) of the slowest mode that stands out in the loop actually simulated
+(:func:`resonant_time_constant`; open plant: the first modes, tau = 15 ms, so 75 - 80 ms; IRC loop: the
+damped first modes, tau = 0.6 ms, so 3 ms), rounded up to whole periods, so that the measured periods
+are the periodic steady state that the paper measured.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from stagesim.exceptions import InputError
+from stagesim.plant import AXES
+from stagesim.scan.feedforward import DEFAULT_BAND_HZ, Feedforward, invert_triangle, sampled_plant
+from stagesim.scan.model import ScanModel, build_scan_model, check_controller, check_drive
+from stagesim.scan.reference import AXIS_PATTERNS, ScanPattern, fade_in, scan_pattern
+
+__all__ = ["AxisTrace", "ScanResult", "ScanSettings", "default_settle_s", "resonant_time_constant", "run_scan",
+           "stage_travel_m"]
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CHUNK_SAMPLES = 400
+
+
+@dataclass(frozen=True)
+class ScanSettings:
+    """What to scan and how (module notes).
+
+    Attributes
+    ----------
+    frequency_hz : float
+        Fast-axis triangle frequency f [Hz].
+    range_m : float
+        Peak-to-peak range [m] (paper: 15 um, Sec. V).
+    axis : str
+        ``x``, ``y`` or ``xy`` (raster, :mod:`stagesim.scan.reference`).
+    controller : str
+        ``open-loop``, ``open-loop+ff``, ``irc`` or ``irc+ff``.
+    drive : str
+        ``charge`` or ``voltage`` (:mod:`stagesim.scan.model`).
+    hysteresis : bool
+        False: the drive without its hysteresis operators (linear stack; for comparisons).
+    periods : int
+        Periods N of the fast triangle after settling (>= 2; the first is the transient).
+    band_hz : float
+        Upper edge of the inversion band [Hz] (paper: 5.4 kHz).
+    rate_hz : float
+        Controller / DAC / ADC rate [Hz] (paper: 40 kHz).
+    settle_s : float or None
+        Settling time before the N periods [s]; None: :func:`default_settle_s`.
+    noise_rms : float or None
+        Sensor noise, RMS [m]; None: the design's (1 nm).
+    seed : int
+        Sensor-noise seed.
+    pose_rate_hz : float
+        Rate of the recorded body poses [Hz].
+    """
+
+    frequency_hz: float
+    range_m: float = 15e-6
+    axis: str = "x"
+    controller: str = "irc+ff"
+    drive: str = "charge"
+    hysteresis: bool = True
+    periods: int = 3
+    band_hz: float = DEFAULT_BAND_HZ
+    rate_hz: float = 40e3
+    settle_s: float | None = None
+    noise_rms: float | None = None
+    seed: int = 0
+    pose_rate_hz: float = 2000.0
+
+    def validate(self) -> None:
+        """InputError naming the first bad setting (the stage-dependent range check is in :func:`run_scan`)."""
+        f = self.frequency_hz
+        if not (isinstance(f, (int, float)) and math.isfinite(f) and f > 0):
+            raise InputError("frequency_hz", f"must be a positive frequency, got {f!r} Hz")
+        if not (math.isfinite(self.range_m) and self.range_m > 0):
+            raise InputError("range_m", f"must be a positive peak-to-peak range, got {self.range_m!r} m")
+        if self.axis not in AXIS_PATTERNS:
+            raise InputError("axis", f"unknown scan axes {self.axis!r} (choose from {', '.join(AXIS_PATTERNS)})")
+        check_controller(self.controller)
+        check_drive(self.drive)
+        if int(self.periods) != self.periods or self.periods < 2:
+            raise InputError("periods", f"need at least 2 periods (the first is the transient), got {self.periods!r}")
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise InputError("rate_hz", f"must be a positive rate, got {self.rate_hz!r} Hz")
+        if f >= 0.5 * self.rate_hz:
+            raise InputError("frequency_hz", f"{f:g} Hz must be below the controller's Nyquist frequency "
+                                             f"{0.5 * self.rate_hz:g} Hz")
+        band_ok = math.isfinite(self.band_hz) and f <= self.band_hz < 0.5 * self.rate_hz
+        if self.controller.endswith("+ff") and not band_ok:
+            raise InputError("band_hz", f"the inversion band 0 - {self.band_hz!r} Hz must contain the scan frequency "
+                                        f"{f:g} Hz and stay below the Nyquist frequency {0.5 * self.rate_hz:g} Hz")
+        if self.settle_s is not None and not (math.isfinite(self.settle_s) and self.settle_s >= 0):
+            raise InputError("settle_s", f"must be >= 0 s, got {self.settle_s!r} s")
+        if not (math.isfinite(self.pose_rate_hz) and 0 < self.pose_rate_hz <= self.rate_hz):
+            raise InputError("pose_rate_hz", f"must be in (0, {self.rate_hz:g}] Hz, got {self.pose_rate_hz!r} Hz")
+
+
+@dataclass(frozen=True)
+class AxisTrace:
+    """Signals of one axis at the controller samples (all (nk,) float).
+
+    Attributes
+    ----------
+    reference : ndarray
+        Reference displacement about the operating point [m].
+    measured : ndarray
+        Sensor output (noise, ADC) as displacement about the operating point [m].
+    position : ndarray
+        True sensor displacement about the operating point, no noise [m].
+    error : ndarray
+        measured - reference [m].
+    loop_reference : ndarray
+        IRC loop reference w [sensor V] (NaN in open loop).
+    controller_output : ndarray
+        IRC output u_k before offset and DAC [V]; open loop: the command r before the DAC [V].
+    amplifier_command : ndarray
+        Amplifier input r after the DAC and limits [V].
+    stack_voltage : ndarray
+        Stack voltage [V], from the drive plugin's state.
+    charge : ndarray
+        Stack charge [C], from the drive plugin's state.
+    effective_voltage : ndarray
+        Displacement-producing voltage [V] after the hysteresis (the hysteresis state's output).
+    current_limited : ndarray of bool
+        The amplifier's current limit acted in the controller period ending at this sample.
+    saturated : ndarray of bool
+        DAC at its limit (stack at 0 or 100 V), ADC out of range or amplifier current-limited.
+    """
+
+    reference: np.ndarray
+    measured: np.ndarray
+    position: np.ndarray
+    error: np.ndarray
+    loop_reference: np.ndarray
+    controller_output: np.ndarray
+    amplifier_command: np.ndarray
+    stack_voltage: np.ndarray
+    charge: np.ndarray
+    effective_voltage: np.ndarray
+    current_limited: np.ndarray
+    saturated: np.ndarray
+
+
+@dataclass(frozen=True)
+class ScanResult:
+    """Time series of a simulated scan (computing only; plots and recordings use it).
+
+    Attributes
+    ----------
+    settings : ScanSettings
+        As run (``settle_s`` resolved).
+    time : (nk,) float
+        Controller sample times [s].
+    axes : dict of str to AxisTrace
+        ``x`` and ``y``.
+    metric_mask : (nk,) bool
+        Samples after settling and the first period (the metrics' window).
+    settle_s, metrics_start_s : float
+        End of settling, start of the metrics window [s].
+    pattern : ScanPattern
+        The triangles of the moving axes.
+    feedforward : dict of str to Feedforward
+        Per moving axis, for the ``+ff`` controllers.
+    operating_point_m : dict of str to float
+        Sensor displacement at the operating point [m].
+    resonance_hz : dict of str to float
+        First resonance of each diagonal plant channel [Hz] (for the residual oscillation).
+    pose_time : (np,) float
+        Times of the body poses [s].
+    body_names : tuple of str
+        Body names, world first.
+    xpos : (np, nbody, 3) float
+        Body positions [m].
+    xquat : (np, nbody, 4) float
+        Body orientations (w, x, y, z).
+    gains, feedthroughs : dict
+        IRC K [1/s], D [1] per axis (closed loop).
+    mujoco_warnings : dict
+        Warning name -> count.
+    steps : int
+        Physics steps simulated.
+    timestep : float
+        Physics timestep [s].
+    wall_s : float
+        Wall time of the rollout [s].
+    """
+
+    settings: ScanSettings
+    time: np.ndarray
+    axes: dict
+    metric_mask: np.ndarray
+    settle_s: float
+    metrics_start_s: float
+    pattern: ScanPattern
+    feedforward: dict
+    operating_point_m: dict
+    resonance_hz: dict
+    pose_time: np.ndarray = field(repr=False)
+    body_names: tuple = field(repr=False)
+    xpos: np.ndarray = field(repr=False)
+    xquat: np.ndarray = field(repr=False)
+    gains: dict = field(default_factory=dict)
+    feedthroughs: dict = field(default_factory=dict)
+    mujoco_warnings: dict = field(default_factory=dict)
+    steps: int = 0
+    timestep: float = 0.0
+    wall_s: float = 0.0
+
+    @property
+    def simulated_s(self) -> float:
+        """Simulated time [s]."""
+        return self.steps * self.timestep
+
+    @property
+    def saturated(self) -> bool:
+        """True if any axis's DAC or ADC saturated."""
+        return any(bool(np.any(tr.saturated)) for tr in self.axes.values())
+
+    @property
+    def harmonics_used(self) -> int | None:
+        """Paper's harmonic count floor(band / f) of the fast axis, None without feedforward."""
+        ff = self.feedforward.get(self.pattern.fast_axis)
+        return None if ff is None else ff.harmonics_used
+
+
+def stage_travel_m(stage, plant) -> dict:
+    """Static travel of each axis over the stack's voltage range [m]: |G_ii(0)| s (V_max - V_min) / g_amp."""
+    m = stage.model
+    g = plant.dc_gain()
+    out = {}
+    for i, a in enumerate(AXES):
+        aid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_piezo")
+        lo, hi = m.actuator_ctrlrange[aid]
+        out[a] = float(abs(g[i, i]) * plant.gains.sensor_gain * (hi - lo) / plant.gains.amplifier_gain)
+    return out
+
+
+def resonant_time_constant(model, channels=(0, 1), threshold: float = 1.0) -> float:
+    """Slowest decay time 1 / (zeta omega) of the modes that stand out in the diagonal channels [s].
+
+    A pole lambda_i of the sampled model (modal residue r_i in channel H_jj) stands out when its
+    resonant peak |r_i| / (1 - |lambda_i|) is at least `threshold` x |H_jj(1)| (0 dB over DC by
+    default): the open plant's first modes (about 15 ms), but no mode of the IRC loop. Returns 0 when
+    no mode qualifies.
+
+    Parameters
+    ----------
+    model : SampledModel or DiscreteClosedLoop
+        Sampled model with ``A``, ``B``, ``C``, ``period``, ``dc_gain()``.
+    channels : tuple of int
+        Diagonal channels considered.
+    threshold : float
+        Peak-over-DC ratio [1].
+
+    Returns
+    -------
+    float
+        -T / ln|lambda| of the slowest qualifying pole [s].
+    """
+    lam, V = np.linalg.eig(model.A)
+    CV = model.C @ V
+    VB = np.linalg.solve(V, model.B)
+    dc = model.dc_gain()
+    mag = np.abs(lam)
+    stable = (mag < 1.0) & (mag > 1e-12)
+    tau = np.zeros_like(mag)
+    tau[stable] = -model.period / np.log(mag[stable])
+    out = 0.0
+    for j in channels:
+        peak = np.abs(CV[j, :] * VB[:, j]) / np.maximum(1.0 - mag, 1e-300)
+        sel = stable & (peak >= threshold * abs(dc[j, j]))
+        if np.any(sel):
+            out = max(out, float(np.max(tau[sel])))
+    return out
+
+
+def default_settle_s(model, frequency_hz: float, time_constants: float = 5.0, channels=(0, 1)) -> float:
+    """Settling time: `time_constants` x :func:`resonant_time_constant`, rounded up to whole periods [s]."""
+    tau = resonant_time_constant(model, channels)
+    return math.ceil(time_constants * tau * frequency_hz - 1e-9) / frequency_hz
+
+
+def _quantise(v: np.ndarray, bits: int, full_scale: float) -> np.ndarray:
+    """Vectorised IRC-plugin quantiser: code floor(v/q + 1/2) saturated to [-2^(b-1), 2^(b-1) - 1]."""
+    q = math.ldexp(2.0 * full_scale, -bits)
+    code = np.clip(np.floor(v / q + 0.5), -math.ldexp(1.0, bits - 1), math.ldexp(1.0, bits - 1) - 1.0)
+    return code * q
+
+
+def _warnings(datas) -> dict:
+    out = {}
+    for d in datas:
+        for w in mujoco.mjtWarning.__members__.values():
+            if int(w) < int(mujoco.mjtWarning.mjNWARNING) and d.warning[int(w)].number:
+                out[w.name] = out.get(w.name, 0) + int(d.warning[int(w)].number)
+    return out
+
+
+def run_scan(stage, settings: ScanSettings, *, plant=None, gains: dict | None = None,
+             feedthroughs: dict | None = None, scan_model: ScanModel | None = None) -> ScanResult:
+    """Simulate one triangular scan in MuJoCo (module notes).
+
+    Parameters
+    ----------
+    stage : stagesim.stage.Stage
+        The stage (IRC controllers need a TOML design).
+    settings : ScanSettings
+        Scan, controller and drive.
+    plant : stagesim.plant.Plant, optional
+        Its linear plant (computed if missing).
+    gains, feedthroughs : dict of str to float, optional
+        IRC K [1/s] and D [1] per axis; default designed from the plant (Sec. IV).
+    scan_model : ScanModel, optional
+        A model from :func:`build_scan_model` for this controller and drive, to reuse across scans.
+
+    Returns
+    -------
+    ScanResult
+
+    Raises
+    ------
+    InputError
+        Bad settings, or a range beyond the stage's travel.
+
+    Examples
+    --------
+    >>> from stagesim.stage import load_stage                       # doctest: +SKIP
+    >>> result = run_scan(load_stage("models/yong2009.toml"),
+    ...                   ScanSettings(frequency_hz=200.0))          # doctest: +SKIP
+    >>> scan_metrics(result).rms_error_m                            # doctest: +SKIP
+    """
+    from stagesim.irc.closed_loop import discrete_closed_loop
+    from stagesim.sweep import model_sweep, stage_plant
+
+    settings.validate()
+    if plant is None:
+        plant = stage_plant(stage)
+    travel = stage_travel_m(stage, plant)
+    moving = ("x", "y") if settings.axis == "xy" else (settings.axis,)
+    for a in moving:
+        if settings.range_m > travel[a] * (1 + 1e-9):
+            raise InputError("range_m", f"{settings.range_m:.4g} m exceeds the {a} travel of the stage, "
+                                        f"{travel[a]:.4g} m over the stack's voltage range")
+    if scan_model is None:
+        scan_model = build_scan_model(stage, settings.controller, settings.drive, hysteresis=settings.hysteresis,
+                                      plant=plant, gains=gains,
+                                      feedthroughs=feedthroughs, rate_hz=settings.rate_hz,
+                                      noise_rms=settings.noise_rms, seed=settings.seed)
+    elif (scan_model.controller, scan_model.drive, scan_model.rate_hz) != (settings.controller, settings.drive,
+                                                                          float(settings.rate_hz)):
+        raise InputError("scan_model", f"built for {scan_model.controller}/{scan_model.drive} at "
+                                       f"{scan_model.rate_hz:g} Hz, the settings ask for {settings.controller}/"
+                                       f"{settings.drive} at {settings.rate_hz:g} Hz")
+    sm = scan_model
+    model = sm.model
+    T = 1.0 / sm.rate_hz
+    f = float(settings.frequency_hz)
+    sg = sm.sensor_gain
+
+    # The linear model whose input the controller shapes: closed loop w -> y, or the sampled plant r -> y.
+    if sm.closed_loop:
+        lin = discrete_closed_loop(plant, sm.gains, sm.feedthroughs, sm.rate_hz)
+    else:
+        lin = sampled_plant(plant, sm.rate_hz)
+    settle = settings.settle_s
+    if settle is None:
+        settle = default_settle_s(lin, f)
+    resonance = {a: float(model_sweep(plant, 100.0, 10e3, 400).summary.axes[a].resonance_hz) for a in AXES}
+
+    pattern = scan_pattern(settings.axis, f, settings.range_m, int(settings.periods), settle)
+    duration = settle + settings.periods / f
+    nk = int(math.ceil(duration * sm.rate_hz - 1e-9))
+    tk = np.arange(nk) * T
+    envelope = fade_in(tk, 0.0, 1.0 / f)
+    dc = lin.dc_gain()
+
+    reference = {a: np.zeros(nk) for a in AXES}
+    delta = {a: np.zeros(nk) for a in AXES}
+    feedforward: dict[str, Feedforward] = {}
+    for i, a in enumerate(AXES):
+        tri = pattern.triangles.get(a)
+        if tri is None:
+            continue
+        reference[a] = envelope * tri.value(tk)
+        if sm.feedforward:
+            ff = invert_triangle(tri, lin, i, sg, settings.band_hz)
+            feedforward[a] = ff
+            delta[a] = envelope * ff.signal.value(tk)
+        else:
+            delta[a] = reference[a] / (sg * dc[i, i])
+
+    steps = sm.steps_per_sample
+    nstep = nk * steps
+    h = model.opt.timestep
+    lo, hi = sm.output_limits
+    q_dac = math.ldexp(2.0 * sm.dac_range, -sm.dac_bits)
+    dac_hi = min(hi, sm.dac_range - q_dac) + 0.5 * q_dac
+    dac_lo = max(lo, -sm.dac_range) - 0.5 * q_dac
+    ids = sm.actuator_ids
+
+    # Per-sample plant or loop inputs.
+    if sm.closed_loop:
+        w = {a: sm.operating_point_m[a] / sg + delta[a] for a in AXES}
+        r_cmd = None
+    else:
+        w = None
+        r_cmd = {a: sm.bias_r + delta[a] for a in AXES}
+        r_dac = {a: np.clip(_quantise(r_cmd[a], sm.dac_bits, sm.dac_range), lo, hi) for a in AXES}
+
+    pose_every = max(1, int(round(1.0 / (settings.pose_rate_hz * h))))
+    nq = model.nq
+    pose_rows, pose_t = [sm.initial_state[None, 1:1 + nq].copy()], [np.zeros(1)]
+    pos = {a: np.empty(nk) for a in AXES}
+    plug = {a: np.empty((nk, 7)) for a in AXES} if sm.closed_loop else None
+    # Drive state per sample: voltage, charge, effective voltage, amplifier input r.
+    drv = {a: np.empty((nk, 4)) for a in AXES}
+    nstate = mujoco.mj_stateSize(model, _FULL)
+    chunk = _CHUNK_SAMPLES * steps
+    data = mujoco.MjData(model)
+    state = sm.initial_state.copy()
+    state_buf = np.empty((1, chunk, nstate))
+    sens_buf = np.empty((1, chunk, model.nsensordata))
+    ctrl = np.zeros((1, chunk, model.nu))
+    if not sm.closed_loop:
+        # Any actuator that is not an axis's piezo keeps its initial (mid-range) value.
+        ctrl[0, :, :] = sm.bias_r * sm.ctrl_per_r
+    t0 = _time.perf_counter()
+    for start in range(0, nstep, chunk):
+        n = min(chunk, nstep - start)
+        k0 = start // steps
+        k1 = k0 + n // steps
+        for a in AXES:
+            src = w[a] if sm.closed_loop else sm.ctrl_per_r * r_dac[a]
+            ctrl[0, :n, ids[a]] = np.repeat(src[k0:k1], steps)
+        mujoco.rollout.rollout(model, data, state, ctrl[:, :n], nstep=n, state=state_buf[:, :n],
+                               sensordata=sens_buf[:, :n])
+        state = state_buf[0, n - 1].copy()
+        rows = np.arange(0, n, steps)
+        for a in AXES:
+            # sensordata[j] is evaluated at the start of step j (time t_j); the plugin's sample k is taken
+            # at the end of step j = k * steps from that sensordata, and is in the state after step j.
+            pos[a][k0:k1] = sens_buf[0, rows, sm.sensor_adr[a]]
+            if sm.closed_loop:
+                idx = sm.plugin_state_index[a]
+                plug[a][k0:k1] = state_buf[0, rows, idx:idx + 7]
+            # The drive at the end of each controller period, just before the next DAC update.
+            di = sm.drive_state_index[a]
+            drv[a][k0:k1] = state_buf[0, rows + steps - 1][:, [di + 1, di + 2, di + 4, di + 0]]
+        # Poses at t = j / pose_rate (the state after step n is at time (n + 1) h).
+        prow = np.arange((pose_every - 1 - start) % pose_every, n, pose_every)
+        pose_rows.append(state_buf[0, prow, 1:1 + nq].copy())
+        pose_t.append(state_buf[0, prow, 0].copy())
+    wall = _time.perf_counter() - t0
+
+    # Body poses from the recorded qpos (forward kinematics only).
+    qpos = np.concatenate(pose_rows)
+    xpos = np.empty((len(qpos), model.nbody, 3))
+    xquat = np.empty((len(qpos), model.nbody, 4))
+    kin = mujoco.MjData(model)
+    for j, q in enumerate(qpos):
+        kin.qpos[:] = q
+        mujoco.mj_kinematics(model, kin)
+        xpos[j] = kin.xpos
+        xquat[j] = kin.xquat
+    names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(model.nbody))
+
+    axes = {}
+    rng = np.random.default_rng(settings.seed)
+    q_adc = math.ldexp(2.0 * sm.adc_range, -sm.adc_bits)
+    for a in AXES:
+        p = pos[a]
+        if sm.closed_loop:
+            st = plug[a]
+            if np.any(st[:, 2] != np.arange(nk)):
+                raise InputError("rate_hz", "controller samples are not aligned with the physics steps")
+            y = st[:, 4]
+            u = st[:, 6]
+            r = st[:, 1]
+            loop_ref = st[:, 5]
+            pre_dac = u + sm.bias_r
+            y_volts = y  # quantised already; ADC range check on the noiseless signal below
+        else:
+            noise = rng.standard_normal(nk) * (sm.noise_rms / sg)
+            y = _quantise(p / sg + noise, sm.adc_bits, sm.adc_range)
+            u = r_cmd[a]
+            r = r_dac[a]
+            loop_ref = np.full(nk, np.nan)
+            pre_dac = u
+            y_volts = y
+        adc_sat = np.abs(p / sg) >= sm.adc_range - 0.5 * q_adc
+        dac_sat = (pre_dac > dac_hi) | (pre_dac < dac_lo)
+        current_limited = _amplifier_lagging(sm.drive_configs[a], drv[a])
+        op = sm.operating_point_m[a]
+        measured = y_volts * sg - op
+        axes[a] = AxisTrace(reference=reference[a], measured=measured, position=p - op,
+                            error=measured - reference[a], loop_reference=loop_ref, controller_output=u,
+                            amplifier_command=r, stack_voltage=drv[a][:, 0], charge=drv[a][:, 1],
+                            effective_voltage=drv[a][:, 2], current_limited=current_limited,
+                            saturated=adc_sat | dac_sat | current_limited)
+
+    metrics_start = settle + 1.0 / f
+    mask = tk >= metrics_start - 0.5 * T
+    resolved = settings if settings.settle_s is not None else _replace_settle(settings, settle)
+    return ScanResult(settings=resolved, time=tk, axes=axes, metric_mask=mask, settle_s=float(settle),
+                      metrics_start_s=float(metrics_start), pattern=pattern, feedforward=feedforward,
+                      operating_point_m=dict(sm.operating_point_m), resonance_hz=resonance,
+                      pose_time=np.concatenate(pose_t), body_names=names,
+                      xpos=xpos, xquat=xquat, gains=dict(sm.gains), feedthroughs=dict(sm.feedthroughs),
+                      mujoco_warnings=_warnings([data]), steps=int(nstep), timestep=float(h), wall_s=float(wall))
+
+
+def _amplifier_lagging(config, drive: np.ndarray) -> np.ndarray:
+    """Samples at which the current-limited amplifier has not reached its command (saturation).
+
+    Between two DAC updates the amplifier slews at its current limit towards the new target, which is
+    the normal smoothing of the DAC staircase when it catches up within the period. The waveform is
+    saturated when it has not: at the end of the period (the sample, `drive` rows: voltage, charge,
+    effective voltage, r) the charge (charge drive) or voltage (voltage drive) still differs from the
+    rail-clamped target g r. Tolerance: 1e-9 of the full range (round-off of the slew steps).
+    """
+    v, q, r = drive[:, 0], drive[:, 1], drive[:, 3]
+    if config.drive == "charge":
+        lo, hi = config.capacitance * config.voltage_min, config.capacitance * config.voltage_max
+        target, actual = np.clip(config.charge_gain * r, lo, hi), q
+    else:
+        lo, hi = config.voltage_min, config.voltage_max
+        target, actual = np.clip(config.voltage_gain * r, lo, hi), v
+    return np.abs(actual - target) > 1e-9 * (hi - lo)
+
+
+def _replace_settle(settings: ScanSettings, settle: float) -> ScanSettings:
+    from dataclasses import replace
+
+    return replace(settings, settle_s=float(settle))
