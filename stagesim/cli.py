@@ -104,8 +104,15 @@ def _cmd_modes(args) -> int:
 
     if args.n < 1:
         raise DesignError("-n", f"number of modes must be >= 1, got {args.n} (-)")
-    stage = load_stage(_resolve(args.design))
-    result = compute_modes(stage.model, stage.linear, args.n)
+    from stagesim.cli_record import recording_session
+    from stagesim.recording import log_modes, recording_context
+
+    path = _resolve(args.design)
+    stage = load_stage(path)
+    with recording_session(args, "modes", lambda: recording_context(stage, path, args.argv)) as rec:
+        result = compute_modes(stage.model, stage.linear, args.n)
+        if rec is not None:
+            log_modes(rec, stage, result)
     if args.json:
         print(json.dumps({"modes": [
             {"index": m.index, "frequency_hz": m.frequency_hz, "label": m.label} for m in result.modes
@@ -130,16 +137,27 @@ def _cmd_sweep(args) -> int:
     from stagesim.sweep import check_band, model_sweep, noise_sweep, stage_plant
     from stagesim.frf import write_csv
 
+    from stagesim.cli_record import recording_session
+    from stagesim.recording import log_frf, log_sweep, recording_context
+
     check_band(args.fmin_hz, args.fmax_hz, args.points)
-    stage = load_stage(_resolve(args.design))
-    if args.controller == "irc":
-        return _report_closed_loop(args, _closed_loop_sweep(args, stage))
-    if args.method == "model":
-        result = model_sweep(stage_plant(stage), args.fmin_hz, args.fmax_hz, args.points)
-    else:
-        result = noise_sweep(stage, _noise_config(args), args.fmin_hz, args.fmax_hz)
-        if result.warnings:
-            print(f"stagesim: warning: MuJoCo warnings during the noise run: {result.warnings}", file=sys.stderr)
+    path = _resolve(args.design)
+    stage = load_stage(path)
+    with recording_session(args, "sweep", lambda: recording_context(stage, path, args.argv)) as rec:
+        if args.controller == "irc":
+            closed = _closed_loop_sweep(args, stage)
+            if rec is not None:
+                log_sweep(rec, closed.open_loop, "open_loop")
+                log_frf(rec, closed.closed_loop, "closed_loop", closed.to_json())
+            return _report_closed_loop(args, closed)
+        if args.method == "model":
+            result = model_sweep(stage_plant(stage), args.fmin_hz, args.fmax_hz, args.points)
+        else:
+            result = noise_sweep(stage, _noise_config(args), args.fmin_hz, args.fmax_hz)
+            if result.warnings:
+                print(f"stagesim: warning: MuJoCo warnings during the noise run: {result.warnings}", file=sys.stderr)
+        if rec is not None:
+            log_sweep(rec, result)
     if args.csv:
         write_csv(result.frf, args.csv)
     if args.plot:
@@ -364,7 +382,11 @@ def _cmd_reproduce(args) -> int:
         if not quiet:
             print(f"stagesim reproduce: {name} ...", file=sys.stderr, flush=True)
 
-    rep = reproduce(stage, str(path), args.out, args.only, progress)
+    from stagesim.cli_record import recording_session
+    from stagesim.recording import recording_context
+
+    with recording_session(args, "reproduce", lambda: recording_context(stage, path, args.argv)) as rec:
+        rep = reproduce(stage, str(path), args.out, args.only, progress, recording=rec)
     report, results = write_report(rep, args.out)
     if args.json:
         print(json.dumps({"report": str(report), "results": str(results), **rep.to_json()}))
@@ -388,6 +410,8 @@ def _sweep_args(p):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from stagesim.cli_record import add_recording_args, register as register_record
+
     parser = _Parser(prog="stagesim", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"stagesim {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -407,6 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("design", nargs="?", default=None, help="design TOML or MJCF .xml (default: models/yong2009.toml)")
     p.add_argument("-n", type=int, default=10, help="number of modes (default 10)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_recording_args(p)
     p.set_defaults(func=_cmd_modes)
 
     p = sub.add_parser("sweep", help="2x2 frequency response r -> y, resonance and cross-coupling")
@@ -422,6 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--gain", type=float, default=None, help="IRC gain K [1/s] for both axes (default: designed)")
     g.add_argument("--feedthrough", type=float, default=None, help="IRC feedthrough D (default: designed)")
     g.add_argument("--rate-hz", type=float, default=40e3, help="controller sampling rate [Hz] (default 40000)")
+    add_recording_args(p, exaggerate=False)
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("irc", help="Integral Resonant Control design")
@@ -455,6 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")
     p.add_argument("--only", action="append", help="run only this section (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object (the results)")
+    add_recording_args(p)
     p.set_defaults(func=_cmd_reproduce)
 
     from stagesim.cli_design import register as register_design
@@ -464,6 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_design(sub)
     register_drive(sub)
     register_scan(sub)
+    register_record(sub)
     return parser
 
 
@@ -471,6 +499,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``stagesim`` console script; returns the exit code."""
     try:
         args = build_parser().parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)
         return args.func(args)
     except _UsageError as err:
         print(f"stagesim: error: {err}", file=sys.stderr)

@@ -53,6 +53,9 @@ def register(sub) -> None:
     p.add_argument("--plot", metavar="F.png", help="write reference vs measured and the error (Figs. 10, 14, 15)")
     p.add_argument("--csv", metavar="F", help="write the time series (one row per controller sample)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    from stagesim.cli_record import add_recording_args
+
+    add_recording_args(p)
     p.set_defaults(func=_cmd_scan)
 
 
@@ -155,13 +158,20 @@ def _cmd_scan(args) -> int:
         gains = {a: args.gain if args.gain is not None else designs[a].design.gain for a in ("x", "y")}
         feed = {a: args.feedthrough if args.feedthrough is not None else designs[a].design.feedthrough
                 for a in ("x", "y")}
-    try:
-        result = run_scan(stage, settings, plant=plant, gains=gains, feedthroughs=feed)
-    except InputError as err:
-        if err.key in _OPTION:
-            raise InputError(_OPTION[err.key], str(err).split(": ", 1)[1]) from None
-        raise
-    metrics = scan_metrics(result)
+    from stagesim.cli_record import recording_session
+    from stagesim.recording import log_scan, recording_context, scan_log_from_result
+
+    path = Path(args.design) if args.design else default_design_path()
+    with recording_session(args, "scan", lambda: recording_context(stage, path, getattr(args, "argv", None))) as rec:
+        try:
+            result = run_scan(stage, settings, plant=plant, gains=gains, feedthroughs=feed)
+        except InputError as err:
+            if err.key in _OPTION:
+                raise InputError(_OPTION[err.key], str(err).split(": ", 1)[1]) from None
+            raise
+        metrics = scan_metrics(result)
+        if rec is not None:
+            log_scan(rec, stage, scan_log_from_result(result, scan_json(result, metrics)))
     if metrics.saturated:
         axes = ", ".join(a for a, tr in result.axes.items() if tr.saturated.any())
         n = sum(int(tr.saturated.sum()) for tr in result.axes.values())

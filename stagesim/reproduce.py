@@ -116,6 +116,10 @@ def _modes_statics(stage, ctx) -> Section:
 
     modal = compute_modes(stage.model, stage.linear, 30)
     st = compute_statics(stage)
+    if ctx.get("recording") is not None:
+        from stagesim.recording import log_modes
+
+        log_modes(ctx["recording"], stage, modal.modes[:10])
     rows = [
         Row("first_mode_x_hz", "first in-plane mode, x", 2730.0, in_plane_stage_mode(modal, "x").frequency_hz, "Hz",
             "Sec. IV (measured)"),
@@ -146,6 +150,11 @@ def _frequency_response(stage, ctx) -> Section:
     model = model_sweep(plant)
     noise = noise_sweep(stage)
     ctx["open_loop_noise"] = noise
+    if ctx.get("recording") is not None:
+        from stagesim.recording import log_sweep
+
+        log_sweep(ctx["recording"], model, "model")
+        log_sweep(ctx["recording"], noise, "noise")
     rows = []
     for method, res in (("model", model), ("noise", noise)):
         s = res.summary
@@ -198,6 +207,10 @@ def _irc(stage, ctx) -> Section:
     feed = {a: d.design.feedthrough for a, d in designs.items()}
     model = closed_loop_model_sweep(ctx["plant"], gains, feed)
     noise = closed_loop_noise_sweep(stage, gains, feed)
+    if ctx.get("recording") is not None:
+        from stagesim.recording import log_frf
+
+        log_frf(ctx["recording"], noise.closed_loop, "closed_loop", noise.to_json())
     rows = [Row("eq2_gain", "IRC gain for Eq. (2), D = -4", -4410.0, paper.gain, "1/s", "Sec. IV, Fig. 11")]
     for a in "xy":
         rows += [
@@ -227,8 +240,12 @@ SECTIONS: list[tuple[str, Callable]] = [
 
 
 def reproduce(stage, design_path: str, out_dir: str | Path, only: list[str] | None = None,
-              progress: Callable[[str], None] | None = None) -> Reproduction:
-    """Run the sections (all, or `only`) on `stage`, writing figures into `out_dir`."""
+              progress: Callable[[str], None] | None = None, recording=None) -> Reproduction:
+    """Run the sections (all, or `only`) on `stage`, writing figures into `out_dir`.
+
+    With a :class:`stagesim.recording.Recording`, the sections also log what they computed (modes,
+    FRFs, closed loop).
+    """
     import mujoco
 
     import stagesim
@@ -242,7 +259,7 @@ def reproduce(stage, design_path: str, out_dir: str | Path, only: list[str] | No
     for n in only or []:
         if n not in names:
             raise InputError("--only", f"unknown section {n!r} (known: {', '.join(names)})")
-    ctx = {"out": out}
+    ctx = {"out": out, "recording": recording}
     sections = []
     for name, fn in SECTIONS:
         if only and name not in only and not _needed_by(name, only):
