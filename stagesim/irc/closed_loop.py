@@ -26,7 +26,7 @@ from stagesim.exceptions import InputError
 from stagesim.irc.law import zoh_coefficients
 from stagesim.plant import AXES, Plant
 
-__all__ = ["DiscreteClosedLoop", "discrete_closed_loop", "zoh_discretise"]
+__all__ = ["SampledModel", "DiscreteClosedLoop", "discrete_closed_loop", "zoh_discretise"]
 
 
 def zoh_discretise(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
@@ -40,31 +40,25 @@ def zoh_discretise(A: np.ndarray, B: np.ndarray, period: float) -> tuple[np.ndar
 
 
 @dataclass(frozen=True)
-class DiscreteClosedLoop:
-    """Closed loop w -> y of the stage with IRC on both axes (module notes).
+class SampledModel:
+    """Discrete state-space model x_{k+1} = A x_k + B u_k, y_k = C x_k with a 2x2 FRF.
 
     Attributes
     ----------
     A, B, C : ndarray
-        Closed-loop matrices (state = plant state, then one controller state per axis).
+        (n, n), (n, 2), (2, n) matrices.
     period : float
         Sample period T [s].
-    gains, feedthroughs : dict
-        K [1/s] and D [V/V] per axis.
     """
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     period: float
-    gains: dict
-    feedthroughs: dict
     _modal: tuple = field(default=None, repr=False, compare=False)
 
-    @property
-    def spectral_radius(self) -> float:
-        """max |eig(A_cl)|: the loop is stable iff < 1."""
-        return float(np.max(np.abs(self._modal_form()[0])))
+    #: Input key named when a frequency above the Nyquist frequency is asked for.
+    nyquist_key = "frequency_hz"
 
     def _modal_form(self):
         if self._modal is None:
@@ -73,10 +67,10 @@ class DiscreteClosedLoop:
         return self._modal
 
     def frequency_response(self, frequency_hz) -> np.ndarray:
-        """(nf, 2, 2) complex FRF w -> y at z = exp(j 2 pi f T)."""
+        """(nf, 2, 2) complex response at z = exp(j 2 pi f T), f below the Nyquist frequency [Hz]."""
         f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
         if np.any(f >= 0.5 / self.period):
-            raise InputError("fmax_hz", f"the sampled closed loop is defined below the Nyquist frequency "
+            raise InputError(self.nyquist_key, f"the sampled model is defined below the Nyquist frequency "
                                         f"{0.5 / self.period:g} Hz, got {f.max():g} Hz")
         lam, CV, VB = self._modal_form()
         z = np.exp(2j * np.pi * f * self.period)
@@ -86,6 +80,28 @@ class DiscreteClosedLoop:
         """(2, 2) gain at z = 1."""
         n = self.A.shape[0]
         return self.C @ np.linalg.solve(np.eye(n) - self.A, self.B)
+
+
+@dataclass(frozen=True)
+class DiscreteClosedLoop(SampledModel):
+    """Closed loop w -> y of the stage with IRC on both axes (module notes): a :class:`SampledModel`
+    whose state is the plant state, then one controller state per axis.
+
+    Attributes
+    ----------
+    gains, feedthroughs : dict
+        K [1/s] and D [V/V] per axis.
+    """
+
+    gains: dict = field(default_factory=dict)
+    feedthroughs: dict = field(default_factory=dict)
+
+    nyquist_key = "fmax_hz"
+
+    @property
+    def spectral_radius(self) -> float:
+        """max |eig(A_cl)|: the loop is stable iff < 1."""
+        return float(np.max(np.abs(self._modal_form()[0])))
 
 
 def discrete_closed_loop(plant: Plant, gains: dict, feedthroughs: dict, rate: float = 40e3) -> DiscreteClosedLoop:

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stagesim.exceptions import InputError
+from stagesim.irc.closed_loop import SampledModel
 from stagesim.scan.reference import HarmonicSignal, Triangle
 
 __all__ = ["DEFAULT_BAND_HZ", "Feedforward", "SampledModel", "invert_triangle", "paper_harmonic_count",
@@ -59,46 +60,6 @@ def paper_harmonic_count(frequency_hz: float, band_hz: float = DEFAULT_BAND_HZ) 
         54, 27, 18, 13 for 100, 200, 300, 400 Hz and 5.4 kHz (Sec. V).
     """
     return int(math.floor(band_hz / frequency_hz * (1 + 1e-12)))
-
-
-@dataclass(frozen=True)
-class SampledModel:
-    """Discrete state-space model x_{k+1} = A x_k + B u_k, y_k = C x_k with a 2x2 FRF.
-
-    Attributes
-    ----------
-    A, B, C : ndarray
-        (n, n), (n, 2), (2, n) matrices.
-    period : float
-        Sample period T [s].
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    period: float
-    _modal: tuple = field(default=None, repr=False, compare=False)
-
-    def _modal_form(self):
-        if self._modal is None:
-            lam, V = np.linalg.eig(self.A)
-            object.__setattr__(self, "_modal", (lam, self.C @ V, np.linalg.solve(V, self.B)))
-        return self._modal
-
-    def frequency_response(self, frequency_hz) -> np.ndarray:
-        """(nf, 2, 2) complex response at z = exp(j 2 pi f T), f below the Nyquist frequency [Hz]."""
-        f = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
-        if np.any(f >= 0.5 / self.period):
-            raise InputError("band_hz", f"the sampled model is defined below the Nyquist frequency "
-                                        f"{0.5 / self.period:g} Hz, got {f.max():g} Hz")
-        lam, CV, VB = self._modal_form()
-        z = np.exp(2j * np.pi * f * self.period)
-        return np.einsum("on,fn,ni->foi", CV, 1.0 / (z[:, None] - lam[None, :]), VB)
-
-    def dc_gain(self) -> np.ndarray:
-        """(2, 2) gain at z = 1."""
-        n = self.A.shape[0]
-        return self.C @ np.linalg.solve(np.eye(n) - self.A, self.B)
 
 
 def sampled_plant(plant, rate_hz: float) -> SampledModel:
