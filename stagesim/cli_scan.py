@@ -175,8 +175,8 @@ def _cmd_scan(args) -> int:
     if metrics.saturated:
         axes = ", ".join(a for a, tr in result.axes.items() if tr.saturated.any())
         n = sum(int(tr.saturated.sum()) for tr in result.axes.values())
-        print(f"stagesim: warning: the DAC or ADC saturated on axis {axes} ({n} samples): the stack reached its "
-              "voltage limit; the errors include the clipping", file=sys.stderr)
+        print(f"stagesim: warning: saturation on axis {axes} ({n} samples: DAC at the stack's voltage limit, ADC "
+              "out of range or amplifier current-limited); the errors include it", file=sys.stderr)
     if result.mujoco_warnings:
         print(f"stagesim: warning: MuJoCo warnings during the scan: {result.mujoco_warnings}", file=sys.stderr)
     if args.csv:

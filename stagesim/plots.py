@@ -12,7 +12,7 @@ import numpy as np
 from stagesim.exceptions import InputError
 from stagesim.frf import CHANNELS, FrequencyResponse
 
-__all__ = ["bode_2x2", "save_figure", "irc_design_figure"]
+__all__ = ["bode_2x2", "save_figure", "irc_design_figure", "hysteresis_figure"]
 
 
 def _pyplot():
@@ -107,5 +107,20 @@ def irc_design_figure(panels: list[dict], title: str = ""):
         ax.grid(True, which="both", lw=0.3)
     if title:
         fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def hysteresis_figure(loops: list[tuple], title: str = "Hysteresis loops (cf. Fig. 8)"):
+    """Displacement [um] against amplifier input [V]; `loops` is a list of (r [V], x [m], label)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for r, x, label in loops:
+        ax.plot(r, np.asarray(x) * 1e6, label=label, lw=1)
+    ax.set_xlabel("amplifier input r [V]")
+    ax.set_ylabel("displacement [um]")
+    ax.set_title(title)
+    ax.grid(True, lw=0.3)
+    ax.legend()
     fig.tight_layout()
     return fig

@@ -230,12 +230,89 @@ def _irc(stage, ctx) -> Section:
                    {"stable": bool(noise.stable), "mujoco_warnings": noise.warnings})
 
 
+def _hysteresis(stage, ctx) -> Section:
+    from stagesim.drive.loop import hysteresis_loop
+    from stagesim.plots import hysteresis_figure, save_figure
+
+    # 20 Hz: quasi-static against the 2.7 kHz first mode (the loop of the drive law alone is reported
+    # too); a 1 Hz triangle of the full stage takes about a minute per drive (docs/drive.md).
+    loops = {d: hysteresis_loop(stage, d, 20.0) for d in ("voltage", "charge")}
+    rows = [
+        Row("loop_width_voltage", "hysteresis loop width, voltage drive", 0.126, loops["voltage"].fraction, "-",
+            "Sec. III, Fig. 8", f"20 Hz full-range triangle; drive law alone {loops['voltage'].law_fraction:.4f}"),
+        Row("loop_width_charge", "hysteresis loop width, charge drive", 0.016, loops["charge"].fraction, "-",
+            "Sec. III, Fig. 8", f"20 Hz full-range triangle; drive law alone {loops['charge'].law_fraction:.4f}"),
+    ]
+    fig = "fig08_hysteresis.png"
+    save_figure(hysteresis_figure([(l.r, l.displacement, f"{d} drive") for d, l in loops.items()]), ctx["out"] / fig)
+    return Section("hysteresis", "Hysteresis, voltage vs charge drive (Sec. III, Fig. 8)", tuple(rows), (fig,))
+
+
+def _scans(stage, ctx) -> Section:
+    from concurrent.futures import ThreadPoolExecutor
+
+    from stagesim.plots import save_figure
+    from stagesim.scan.metrics import scan_metrics
+    from stagesim.scan.plot import scan_figure
+    from stagesim.scan.simulate import ScanSettings, run_scan
+
+    plant = ctx.get("plant")
+    if plant is None:
+        from stagesim.sweep import stage_plant
+
+        plant = ctx["plant"] = stage_plant(stage)
+    paper = {"open-loop": {100.0: 447, 200.0: 679, 300.0: 2254, 400.0: 2432},
+             "irc+ff": {100.0: 51, 200.0: 60, 300.0: 150, 400.0: 259}}
+    jobs = [(c, f, 3) for c in ("open-loop", "irc+ff") for f in (100.0, 200.0, 300.0, 400.0)]
+    jobs += [("open-loop", f, 2) for f in (10.0, 20.0, 30.0, 40.0)]
+
+    def one(job):
+        c, f, n = job
+        r = run_scan(stage, ScanSettings(frequency_hz=f, controller=c, periods=n), plant=plant)
+        return job, r, scan_metrics(r)
+
+    # Two threads: the rollouts release the GIL.
+    with ThreadPoolExecutor(2) as ex:
+        out = {job: (r, m) for job, r, m in ex.map(one, jobs)}
+    rows, figs = [], []
+    for c in ("open-loop", "irc+ff"):
+        for f in (100.0, 200.0, 300.0, 400.0):
+            r, m = out[(c, f, 3)]
+            rows.append(Row(f"rms_{c}_{int(f)}_m", f"RMS error, {c}, {f:g} Hz", paper[c][f] * 1e-9, m.rms_error_m, "m",
+                            "Table III", f"{m.axes['x'].rms_error_percent:.2f} % of 13.5 um"
+                            + (f", {r.harmonics_used} harmonics" if r.harmonics_used else "")
+                            + (", saturated" if m.saturated else "")))
+    low = [out[("open-loop", f, 2)][1].residual_oscillation_m for f in (10.0, 20.0, 30.0, 40.0)]
+    for f, v in zip((10, 20, 30, 40), low):
+        rows.append(Row(f"residual_oscillation_{f}_m", f"residual oscillation, open loop, {f} Hz", None, v, "m",
+                        "Fig. 10 (grows; 30 Hz excites the resonance)"))
+    rows.append(Row("residual_oscillation_ratio_40_10", "residual oscillation 40 Hz / 10 Hz", 3.0, low[3] / low[0], "-",
+                    "Fig. 10 (acceptance >= 3x)", bound=">"))
+    for name, job, title in (("fig10_open_loop_40hz.png", ("open-loop", 40.0, 2), "Open loop, 40 Hz (cf. Fig. 10)"),
+                             ("fig14_open_loop_400hz.png", ("open-loop", 400.0, 3), "Open loop, 400 Hz (cf. Fig. 14)"),
+                             ("fig15_irc_ff_400hz.png", ("irc+ff", 400.0, 3), "IRC + feedforward, 400 Hz (cf. Fig. 15)")):
+        r, m = out[job]
+        save_figure(scan_figure(r, m, title), ctx["out"] / name)
+        figs.append(name)
+    if ctx.get("recording") is not None:
+        from stagesim.recording import log_scan, scan_log_from_result
+
+        r, m = out[("irc+ff", 400.0, 3)]
+        log_scan(ctx["recording"], stage, scan_log_from_result(r, {"rms_error_m": m.rms_error_m}))
+    text = ("Charge drive, 15 um, 3 periods after settling; metrics over the central 90 % of the range. The IRC + "
+            "feedforward errors are limited by the uncompensated charge-drive hysteresis (docs/scans.md).")
+    return Section("scans", "Triangular scans (Sec. V, Figs. 10, 14, 15, Table III)", tuple(rows), tuple(figs),
+                   text=text)
+
+
 #: Sections in report order: (name, function).
 SECTIONS: list[tuple[str, Callable]] = [
     ("modes_statics", _modes_statics),
     ("frequency_response", _frequency_response),
     ("identification", _identification),
     ("irc", _irc),
+    ("hysteresis", _hysteresis),
+    ("scans", _scans),
 ]
 
 
@@ -281,7 +358,7 @@ def _fmt(v: float | None, unit: str) -> str:
     if v is None:
         return "-"
     if unit == "m":
-        return f"{v * 1e6:.3f} µm"
+        return f"{v * 1e9:.1f} nm" if abs(v) < 1e-6 else f"{v * 1e6:.3f} µm"
     if unit == "-":
         return f"{v:.4g}"
     return f"{v:.4g} {unit}"

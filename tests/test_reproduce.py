@@ -21,9 +21,11 @@ def test_report_numbers_equal_results_json(tmp_path, capsys):
         line = next(l for l in report.splitlines() if l.startswith(f"| {row['quantity']} |"))
         shown = line.split("|")[3].strip()
         value = float(re.match(r"[-+0-9.e]+", shown).group())
-        expected = row["simulated"] * (1e6 if row["unit"] == "m" else 1.0)
-        # The report prints 4 significant digits (3 decimals in um): equal to the JSON at that precision.
-        assert value == pytest.approx(expected, rel=5e-4, abs=5e-4)
+        scale = {"µm": 1e6, "nm": 1e9}.get(shown.split()[-1], 1.0) if row["unit"] == "m" else 1.0
+        expected = row["simulated"] * scale
+        # The report prints 4 significant digits (3 decimals in um, 1 in nm): equal to the JSON at that
+        # precision.
+        assert value == pytest.approx(expected, rel=5e-4, abs=0.05)
     bounded = [r for r in rows if r["bound"]]
     assert bounded and all(r["within_bound"] for r in bounded)
 
