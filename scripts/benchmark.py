@@ -27,6 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_design import bench_design, median_time  # noqa: E402  (scripts/ is not a package)
 from bench_plugin import bench_plugin  # noqa: E402
+from bench_recording import bench_recording  # noqa: E402
+from bench_scan import bench_scan  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -61,6 +63,8 @@ def main(argv=None) -> int:
 
     plugin = bench_plugin(stage, nstep=2000, repeats=max(3, args.repeats // 3))
     designs = bench_design(str(path), variants=100, workers=(1, 2), repeats=2)
+    scan = bench_scan(duration_s=0.1, design=path)
+    recording = bench_recording(stage, duration_s=0.1, repeats=2, design_path=path)
 
     print(json.dumps({
         "stagesim_version": stagesim.__version__,
@@ -81,6 +85,8 @@ def main(argv=None) -> int:
         "sweep_noise_simulated_s_per_wall_s": 2 * noise.simulated_s / noise_wall_s,
         "irc_plugin": plugin,
         "design_sweep": designs,
+        "scan_100ms": scan,
+        "recording_100ms_scan": recording,
     }))
     return 0
 
