@@ -29,7 +29,7 @@ demo: $(STAMP)
 	$(BIN)/stagesim identify $(DESIGN) --json > $(OUT)/identify.json
 	$(BIN)/stagesim irc design $(DESIGN) --plot $(OUT)/irc_design.png | tee $(OUT)/irc_design.txt
 	$(BIN)/stagesim sweep $(DESIGN) --controller irc --plot $(OUT)/frf_irc.png | tee $(OUT)/sweep_irc.txt
-	$(BIN)/stagesim reproduce $(DESIGN) --out $(OUT)/reproduce
+	$(BIN)/stagesim reproduce $(DESIGN) --out $(OUT)/reproduce --rrd $(OUT)/reproduce/reproduce.rrd
 	@echo "demo outputs written to $(OUT)/"
 
 test: $(STAMP)
