@@ -22,7 +22,8 @@ from stagesim.experiment import NoiseExperiment, NoiseRun, run_noise_experiment,
 from stagesim.frf import CHANNELS, FrequencyResponse, SweepSummary, summarize
 from stagesim.plant import AXES, Plant, build_plant
 
-__all__ = ["SweepResult", "check_band", "model_sweep", "noise_sweep", "stage_plant", "low_frequency_coupling_db"]
+__all__ = ["SweepResult", "check_band", "model_sweep", "noise_sweep", "stage_plant", "low_frequency_coupling_db",
+           "open_loop_drive"]
 
 
 @dataclass(frozen=True)
@@ -96,7 +97,7 @@ def low_frequency_coupling_db(plant: Plant) -> dict:
     return {"yx": float(20 * np.log10(abs(g[1, 0] / g[0, 0]))), "xy": float(20 * np.log10(abs(g[0, 1] / g[1, 1])))}
 
 
-def _open_loop_drive(stage, plant: Plant):
+def open_loop_drive(stage, plant: Plant):
     """Bias ctrl (stack volts, mid-range) and the map excitation r [V] -> ctrl [stack V]."""
     model = stage.model
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_piezo") for a in AXES]
@@ -135,7 +136,7 @@ def noise_sweep(stage, config: NoiseExperiment = NoiseExperiment(), fmin_hz: flo
     plant = stage_plant(stage)
     if noise_rms is None:
         noise_rms = stage.design.sensor.noise_rms if stage.design is not None else 1e-9
-    bias, to_ctrl = _open_loop_drive(stage, plant)
+    bias, to_ctrl = open_loop_drive(stage, plant)
     initial = static_equilibrium_state(stage.model, stage.linear, bias)
     run: NoiseRun = run_noise_experiment(stage.model, initial, to_ctrl, ("x_sensor_pos", "y_sensor_pos"),
                                          plant.gains.sensor_gain, noise_rms, config)

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from stagesim import plugins
 from stagesim.drive.hysteresis import STATE_FIELDS, DriveConfig, loop_width
 from stagesim.drive.plugin import compile_with_drive, drive_instance_name, stage_drive_config
 from stagesim.exceptions import InputError
@@ -179,8 +180,7 @@ def hysteresis_loops(stage, configs, frequency_hz: float = 20.0, axis: str = "x"
         results = list(pool.map(run, range(len(models))))
     states = [r[0][0] for r in results]
     sensordata = [r[1][0] for r in results]
-    instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, drive_instance_name(axis))
-    base = 1 + model.nq + model.nv + model.na + int(model.plugin_stateadr[instance])
+    base = plugins.full_state_index(model, drive_instance_name(axis))
     col = {name: base + i for i, name in enumerate(STATE_FIELDS)}
     sensor = model.sensor(f"{axis}_sensor_pos").adr[0]
     start = n // 3  # the first rise is the virgin curve

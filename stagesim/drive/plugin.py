@@ -288,12 +288,12 @@ def drive_state(model: mujoco.MjModel, data: mujoco.MjData, axis: str) -> DriveS
     ModelError
         The axis has no drive plugin instance.
     """
-    instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, drive_instance_name(axis))
-    if instance < 0:
+    try:
+        adr, n = plugins.instance_state_address(model, drive_instance_name(axis))
+    except ModelError:
         raise ModelError(f"axis {axis!r}: the model has no drive plugin instance "
-                         f"{drive_instance_name(axis)!r}")
-    adr = int(model.plugin_stateadr[instance])
-    n = int(model.plugin_statenum[instance])
+                         f"{drive_instance_name(axis)!r}") from None
+    instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, drive_instance_name(axis))
     values = [float(v) for v in data.plugin_state[adr:adr + n]]
     nfix = len(STATE_FIELDS)
     nd = _plays(model, instance, "dielectric_thresholds")

@@ -203,10 +203,10 @@ def irc_state(model: mujoco.MjModel, data: mujoco.MjData, axis: str) -> IrcState
     ModelError
         The axis has no IRC plugin instance.
     """
-    instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, instance_name(axis))
-    if instance < 0:
-        raise ModelError(f"axis {axis!r}: the model has no IRC plugin instance {instance_name(axis)!r}")
-    adr = model.plugin_stateadr[instance]
+    try:
+        adr, _ = plugins.instance_state_address(model, instance_name(axis))
+    except ModelError:
+        raise ModelError(f"axis {axis!r}: the model has no IRC plugin instance {instance_name(axis)!r}") from None
     values = [float(v) for v in data.plugin_state[adr:adr + STATE_SIZE]]
     return IrcState(*values)
 

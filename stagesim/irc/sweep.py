@@ -33,7 +33,7 @@ from stagesim.frf import FrequencyResponse
 from stagesim.frf import LOW_BAND_FRACTION
 from stagesim.irc.closed_loop import discrete_closed_loop
 from stagesim.plant import AXES
-from stagesim.sweep import SweepResult, _open_loop_drive, check_band, model_sweep, noise_sweep, stage_plant
+from stagesim.sweep import SweepResult, open_loop_drive, check_band, model_sweep, noise_sweep, stage_plant
 
 __all__ = ["ClosedLoopSweep", "compare", "closed_loop_model_sweep", "closed_loop_noise_sweep"]
 
@@ -141,7 +141,7 @@ def closed_loop_noise_sweep(stage, gains: dict, feedthroughs: dict, rate_hz: flo
     design = stage.design
     open_loop = noise_sweep(stage, config, fmin_hz, fmax_hz)
     plant = stage_plant(stage)
-    bias, _ = _open_loop_drive(stage, plant)
+    bias, _ = open_loop_drive(stage, plant)
     # The DAC offset puts the stack at mid-range (the open-loop bias), so the loop works around the same
     # operating point; a different seed keeps the controller's noise independent of the analyser's.
     offset = float(bias[0] / design.charge_amplifier.voltage_gain)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 __all__ = [
     "IRC_PLUGIN_NAME", "PIEZO_PLUGIN_NAME", "PLUGINS", "PluginLoadError", "library_path", "load",
-    "open_library", "last_error",
+    "open_library", "last_error", "instance_state_address", "full_state_index",
 ]
 
 #: Name under which the IRC controller is registered with MuJoCo (``<plugin plugin="stagesim.irc">``).
@@ -189,3 +189,36 @@ def last_error(plugin: str = "irc") -> str:
     if handle is None:
         return ""
     return getattr(handle, f"stagesim_{plugin}_last_error")().decode("utf-8", "replace")
+
+
+def instance_state_address(model, name: str) -> tuple[int, int]:
+    """(address, size) of the plugin state of instance `name` in ``MjData.plugin_state``.
+
+    Raises :class:`stagesim.exceptions.ModelError` if the model has no such instance. (``mujoco`` is
+    imported here, not at module level: see the module notes.)
+    """
+    import mujoco
+
+    from stagesim.exceptions import ModelError
+
+    instance = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, name)
+    if instance < 0:
+        raise ModelError(f"the model has no plugin instance {name!r}")
+    return int(model.plugin_stateadr[instance]), int(model.plugin_statenum[instance])
+
+
+def full_state_index(model, name: str) -> int:
+    """Index of instance `name`'s first plugin-state number in an ``mjSTATE_FULLPHYSICS`` vector.
+
+    The vector holds the state components in the order of their ``mjtState`` bits; the plugin state
+    comes after every earlier component that FULLPHYSICS includes.
+    """
+    import mujoco
+
+    full, plugin = int(mujoco.mjtState.mjSTATE_FULLPHYSICS), int(mujoco.mjtState.mjSTATE_PLUGIN)
+    offset, bit = 0, 1
+    while bit < plugin:
+        if bit & full:
+            offset += mujoco.mj_stateSize(model, bit)
+        bit <<= 1
+    return offset + instance_state_address(model, name)[0]

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 import mujoco
 import numpy as np
 
+from stagesim import plugins
 from stagesim.exceptions import InputError
 from stagesim.experiment import sensor_address, static_equilibrium_state
 from stagesim.plant import AXES
@@ -66,17 +67,6 @@ def check_drive(drive: str) -> str:
     if drive not in DRIVES:
         raise InputError("drive", f"unknown drive {drive!r} (choose from {', '.join(DRIVES)})")
     return drive
-
-
-def _plugin_state_offset(model: mujoco.MjModel) -> int:
-    """Index of the first plugin-state number in an mjSTATE_FULLPHYSICS vector."""
-    offset = 0
-    bit = 1
-    while bit < int(mujoco.mjtState.mjSTATE_PLUGIN):
-        if bit & int(_FULL):
-            offset += mujoco.mj_stateSize(model, bit)
-        bit <<= 1
-    return offset
 
 
 @dataclass(frozen=True)
@@ -285,21 +275,18 @@ def build_scan_model(stage, controller: str, drive: str = "charge", *, hysteresi
     ol_data = mujoco.MjData(base)
     mujoco.mj_setState(base, ol_data, ol_state, _FULL)
     data.qpos[:] = ol_data.qpos
-    offset = _plugin_state_offset(model)
     plugin_index, drive_index = {}, {}
     for a in AXES:
-        inst = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, drive_instance_name(a))
-        adr = int(model.plugin_stateadr[inst])
-        data.plugin_state[adr:adr + int(model.plugin_statenum[inst])] = laws[a].state()
-        drive_index[a] = offset + adr
+        adr, n = plugins.instance_state_address(model, drive_instance_name(a))
+        data.plugin_state[adr:adr + n] = laws[a].state()
+        drive_index[a] = plugins.full_state_index(model, drive_instance_name(a))
         if closed:
             from stagesim.irc.plugin import instance_name
 
-            inst = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, instance_name(a))
-            adr = int(model.plugin_stateadr[inst])
+            adr, _ = plugins.instance_state_address(model, instance_name(a))
             # Controller at equilibrium: integrator 0, DAC holding r0 (plugin README, state layout).
             data.plugin_state[adr + 1] = r0
-            plugin_index[a] = offset + adr
+            plugin_index[a] = plugins.full_state_index(model, instance_name(a))
     if not closed:
         data.ctrl[:] = 0.0
         for a in AXES:
