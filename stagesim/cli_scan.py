@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["register", "scan_json", "write_scan_csv"]
+__all__ = ["register", "scan_json", "stack_voltage_lines", "write_scan_csv"]
 
 #: Library keys -> command-line options, for error messages.
 _OPTION = {
@@ -99,6 +99,11 @@ def scan_json(result, metrics) -> dict:
         "ff_trial_rms_error_m": list(ff[fast].trial_rms_error_m) if fast in ff else None,
         "ff_trial_saturated": list(ff[fast].trial_saturated) if fast in ff else None,
         "saturated": metrics.saturated, "saturated_axes": sat_axes,
+        "stack_voltage_min_v": dict(metrics.stack_voltage_min_v),
+        "stack_voltage_max_v": dict(metrics.stack_voltage_max_v),
+        "stack_voltage_limits_v": {a: list(lim) for a, lim in metrics.stack_voltage_limits_v.items()},
+        "voltage_out_of_range": metrics.voltage_out_of_range,
+        "voltage_out_of_range_axes": list(metrics.voltage_out_of_range_axes),
         "axes": {a: {**m.to_json(), "harmonics_used": ff[a].harmonics_used if a in ff else None,
                      "odd_harmonics_used": ff[a].odd_harmonics_used if a in ff else None,
                      "frequency_hz": pattern.triangles[a].frequency_hz}
@@ -132,6 +137,21 @@ def write_scan_csv(result, path: str) -> None:
         np.savetxt(out, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
     except OSError as err:
         raise InputError("--csv", f"cannot write {str(out)!r}: {err.strerror}") from err
+
+
+def stack_voltage_lines(metrics, drive: str) -> tuple[str, list[str]]:
+    """The text of the stack voltage report: one line of every axis's range and rails, and one warning per
+    axis whose voltage left its rails (module :mod:`stagesim.scan.metrics`)."""
+    ranges = ", ".join(f"{a} {metrics.stack_voltage_min_v[a]:.2f} to {metrics.stack_voltage_max_v[a]:.2f}"
+                       f" (range {lo:g} to {hi:g})" for a, (lo, hi) in metrics.stack_voltage_limits_v.items())
+    why = (" (under charge drive the amplifier's rails bound the charge, and the voltage follows it through the "
+           "dielectric hysteresis: docs/drive.md, Remanence)" if drive == "charge" else "")
+    warnings = [f"stagesim: warning: the {a} stack voltage reached {metrics.stack_voltage_min_v[a]:.2f} to "
+                f"{metrics.stack_voltage_max_v[a]:.2f} V, outside the amplifier's range {lo:g} to {hi:g} V"
+                f"{why}; reported, not clipped"
+                for a in metrics.voltage_out_of_range_axes
+                for lo, hi in [metrics.stack_voltage_limits_v[a]]]
+    return f"stack voltage [V]: {ranges}", warnings
 
 
 def _warn_trials(result) -> None:
@@ -251,6 +271,9 @@ def _cmd_scan(args) -> int:
         n = sum(int(tr.saturated.sum()) for tr in result.axes.values())
         print(f"stagesim: warning: saturation on axis {sat} ({n} samples: DAC at the stack's voltage limit, ADC "
               "out of range or amplifier current-limited); the errors include it", file=sys.stderr)
+    voltage_line, voltage_warnings = stack_voltage_lines(metrics, settings.drive)
+    for w in voltage_warnings:
+        print(w, file=sys.stderr)
     if result.mujoco_warnings:
         print(f"stagesim: warning: MuJoCo warnings during the scan: {result.mujoco_warnings}", file=sys.stderr)
     _warn_trials(result)
@@ -282,5 +305,7 @@ def _cmd_scan(args) -> int:
               f"{m.residual_oscillation_m * 1e9:.1f} nm")
     for a, e in metrics.cross_axis_errors_m.items():
         print(f"cross-axis motion of {a} (RMS): {e * 1e9:.1f} nm")
+    print(voltage_line + ("; OUTSIDE the range on " + ", ".join(metrics.voltage_out_of_range_axes)
+                          if metrics.voltage_out_of_range else ""))
     print(f"saturated: {'yes' if metrics.saturated else 'no'}; {result.steps} steps in {result.wall_s:.1f} s")
     return 0

@@ -19,6 +19,14 @@ Summary definitions (docs/cli.md, "sweep"):
 * **cross-coupling** G_oi / G_ii of every ordered pair of axes o != i, keyed by the channel ``"o:i"``: the
   same low-frequency estimate (exact DC ratio for the model method), and the largest ratio over the whole
   swept band.
+
+Phase. :meth:`FrequencyResponse.phase_deg` is the unwrapped phase [deg]: continuous over the band and
+starting, at the lowest frequency, in [-180, 180] (numpy's ``angle``); past the resonances and the zeros of
+a cross channel it can run to -1000 deg and below. It is the phase of the CSV files, the JSON (``sweep
+--json --full``, ``irc sweep``) and the recordings. The figures fold it into one 360-degree window per
+panel (:func:`wrap_phase_deg`, :func:`phase_window_deg`): (-180, 180], or (-270, 90] or (-90, 270] when the
+curves of that panel cross the window's edge fewer times there (a stage's phase of 0 deg at DC that
+falls to -180 deg at its first resonance stays inside (-270, 90]).
 """
 
 from __future__ import annotations
@@ -39,7 +47,8 @@ from stagesim.exceptions import AnalysisError, InputError
 
 __all__ = [
     "CHANNEL_SEPARATOR", "SWEEP_BAND_HZ", "FrequencyResponse", "AxisSummary", "SweepSummary", "summarize",
-    "write_csv", "read_csv", "channel_name", "channel_names", "cross_channel_names",
+    "write_csv", "read_csv", "channel_name", "channel_names", "cross_channel_names", "wrap_phase_deg",
+    "phase_window_deg", "PHASE_WINDOWS_DEG",
 ]
 
 #: Between the output and the input axis in a channel name: ``"y:x"`` is output y from input x.
@@ -50,6 +59,54 @@ SWEEP_BAND_HZ = (10.0, 10e3)
 PEAK_PROMINENCE_DB = 10.0
 #: Upper edge of the "low-frequency" band as a fraction of the first resonance.
 LOW_BAND_FRACTION = 0.1
+#: Lower edges [deg] of the 360-degree phase windows (lower, lower + 360] a plotted phase is folded into,
+#: in order of preference (module notes, Phase).
+PHASE_WINDOWS_DEG = (-180.0, -270.0, -90.0)
+
+
+def wrap_phase_deg(phase_deg, lower_deg: float = -180.0) -> np.ndarray:
+    """Phase folded into the window (lower_deg, lower_deg + 360] by whole turns.
+
+    Parameters
+    ----------
+    phase_deg : array_like of float
+        Phase [deg], e.g. unwrapped (:meth:`FrequencyResponse.phase_deg`).
+    lower_deg : float
+        Lower edge of the window [deg], excluded; default -180 gives (-180, 180].
+
+    Returns
+    -------
+    ndarray of float
+        The same phase modulo 360 deg, in the window [deg].
+    """
+    upper = float(lower_deg) + 360.0
+    return upper - np.mod(upper - np.asarray(phase_deg, dtype=float), 360.0)
+
+
+def _wraps(phase_deg: np.ndarray, lower_deg: float) -> int:
+    """Times a continuous phase crosses the edge of the window (lower, lower + 360]."""
+    ph = np.asarray(phase_deg, dtype=float)
+    ph = ph[np.isfinite(ph)]
+    return int(np.count_nonzero(np.abs(np.diff(wrap_phase_deg(ph, lower_deg))) > 180.0))
+
+
+def phase_window_deg(phases_deg: Sequence, candidates: Sequence[float] = PHASE_WINDOWS_DEG) -> float:
+    """Lower edge of the window, among `candidates`, in which the unwrapped `phases_deg` wrap the fewest times.
+
+    Parameters
+    ----------
+    phases_deg : sequence of (n,) float
+        Unwrapped phases [deg] drawn on the same axes (e.g. model and noise method, open and closed loop).
+    candidates : sequence of float
+        Lower edges [deg] of (lower, lower + 360], in order of preference: the first wins a tie.
+
+    Returns
+    -------
+    float
+        The lower edge [deg].
+    """
+    counts = [sum(_wraps(ph, lo) for ph in phases_deg) for lo in candidates]
+    return float(candidates[int(np.argmin(counts))])
 
 
 def channel_name(output: str, input: str) -> str:
@@ -132,7 +189,7 @@ class FrequencyResponse:
         return 20.0 * np.log10(np.abs(self.channel(name)))
 
     def phase_deg(self, name: str) -> np.ndarray:
-        """Unwrapped phase [deg]."""
+        """Unwrapped phase [deg], starting in [-180, 180] at the lowest frequency (module notes, Phase)."""
         return np.degrees(np.unwrap(np.angle(self.channel(name))))
 
     def available(self) -> list[str]:

@@ -56,7 +56,7 @@ from stagesim.statics import compute_statics
 from stagesim.sweep import model_sweep, noise_sweep
 
 __all__ = ["PaperMapping", "Row", "Acceptance", "Section", "Reproduction", "paper_mapping", "reproduce",
-           "write_report", "SECTIONS", "PROVENANCE", "LEGEND"]
+           "write_report", "scan_voltage_report", "SECTIONS", "PROVENANCE", "LEGEND"]
 
 #: How a row's simulated number came to be (the report's legend, :data:`LEGEND`, explains each word).
 PROVENANCE = ("fitted", "calibrated", "predicted", "paper method", "extension")
@@ -554,6 +554,49 @@ def _hysteresis(stage, ctx) -> Section:
 REFINED_FF_TRIALS = 2
 
 
+def scan_voltage_report(scans: list[tuple[str, object]]) -> tuple[dict, str]:
+    """The stack voltage reached in a set of scans, and a warning when it left the amplifier's range.
+
+    Parameters
+    ----------
+    scans : list of (str, ScanMetrics)
+        A label per scan (e.g. ``"irc+ff 400 Hz"``) and its metrics (:func:`stagesim.scan.metrics.scan_metrics`).
+
+    Returns
+    -------
+    data : dict
+        For results.json: ``scans``, one entry per scan with its ``label``, ``stack_voltage_min_v``,
+        ``stack_voltage_max_v``, ``stack_voltage_limits_v`` (per axis [V]) and ``voltage_out_of_range_axes``;
+        ``stack_voltage_min_v``, ``stack_voltage_max_v`` per axis over all scans [V];
+        ``voltage_out_of_range`` (any scan) and ``voltage_out_of_range_scans`` (their labels).
+    text : str
+        For report.md: the range per axis over all scans, and a warning naming every scan out of range.
+    """
+    entries = [{"label": label, "stack_voltage_min_v": dict(m.stack_voltage_min_v),
+                "stack_voltage_max_v": dict(m.stack_voltage_max_v),
+                "stack_voltage_limits_v": {a: list(v) for a, v in m.stack_voltage_limits_v.items()},
+                "voltage_out_of_range_axes": list(m.voltage_out_of_range_axes)} for label, m in scans]
+    axes = list(dict.fromkeys(a for e in entries for a in e["stack_voltage_min_v"]))
+    lo = {a: min(e["stack_voltage_min_v"][a] for e in entries if a in e["stack_voltage_min_v"]) for a in axes}
+    hi = {a: max(e["stack_voltage_max_v"][a] for e in entries if a in e["stack_voltage_max_v"]) for a in axes}
+    limits = {a: next(e["stack_voltage_limits_v"][a] for e in entries if a in e["stack_voltage_limits_v"])
+              for a in axes}
+    bad = [e for e in entries if e["voltage_out_of_range_axes"]]
+    data = {"scans": entries, "stack_voltage_min_v": lo, "stack_voltage_max_v": hi,
+            "voltage_out_of_range": bool(bad), "voltage_out_of_range_scans": [e["label"] for e in bad]}
+    text = ("Stack voltage over these scans (settling included, every physics step): "
+            + "; ".join(f"{a} {lo[a]:.2f} to {hi[a]:.2f} V (amplifier range {limits[a][0]:g} to {limits[a][1]:g} V)"
+                        for a in axes) + ".")
+    if bad:
+        where = ", ".join(f"{e['label']} (" + ", ".join(
+            f"{a} {e['stack_voltage_min_v'][a]:.2f} to {e['stack_voltage_max_v'][a]:.2f} V"
+            for a in e["voltage_out_of_range_axes"]) + ")" for e in bad)
+        text += (f" **Warning**: the stack voltage left the amplifier's range in {len(bad)} of {len(entries)} scans: "
+                 f"{where}. The charge drive's rails bound the charge, not the voltage, which follows the charge "
+                 "through the dielectric hysteresis (docs/drive.md, Remanence); reported, not clipped.")
+    return data, text
+
+
 def _scans(stage, ctx) -> Section:
     plant = ctx.get("plant")
     if plant is None:
@@ -595,7 +638,9 @@ def _scans(stage, ctx) -> Section:
                             m.rms_error_m, "m", "Table III", provenance,
                             "; ".join(s for s in (how, f"{m.axes[px].rms_error_percent:.2f} % of 13.5 um"
                                                   + (f", {r.harmonics_used} harmonics" if r.harmonics_used else "")
-                                                  + (", saturated" if m.saturated else "")) if s),
+                                                  + (", saturated" if m.saturated else "")
+                                                  + (", stack voltage outside the amplifier's range"
+                                                     if m.voltage_out_of_range else "")) if s),
                             acceptance=accept))
     for c, trials, key, label, provenance, how in variants[1:]:
         for f in rates:
@@ -635,13 +680,15 @@ def _scans(stage, ctx) -> Section:
                               (("open-loop", 40.0, 2, 0), f"{SIM_TIME}_40hz_open_loop")):
             r, m = out[job]
             log_scan(ctx["recording"], stage, scan_log_from_result(r, {"rms_error_m": m.rms_error_m}), timeline)
+    voltage_data, voltage_text = scan_voltage_report(
+        [(f"{c}{f' refined by {t} trials' if t else ''} {f:g} Hz", m) for (c, f, n, t), (_, m) in out.items()])
     text = ("Charge drive, 15 um, 3 periods after settling; metrics over the central 90 % of the range. The IRC + "
             "feedforward of the paper inverts the linear closed-loop model; its error here is the uncompensated "
             "charge-drive hysteresis (mostly the minor loop's offset from the pre-conditioned operating point). "
             f"The refined rows correct the same harmonics (and 0 Hz) from {REFINED_FF_TRIALS} measured trials of "
-            "the scan (iterative inversion, Wu & Zou 2007), docs/scans.md.")
+            "the scan (iterative inversion, Wu & Zou 2007), docs/scans.md. " + voltage_text)
     return Section("scans", "Triangular scans (Sec. V, Figs. 10, 14, 15, Tables III, IV)", tuple(rows), tuple(figs),
-                   text=text)
+                   data={"stack_voltage": voltage_data}, text=text)
 
 
 #: Sections in report order: (name, function).

@@ -97,6 +97,67 @@ def test_cli_irc_design_plot(tmp_path, capsys):
     assert code == 0 and png.read_bytes()[:4] == b"\x89PNG"
 
 
+def _locus_axes(fig):
+    """The root-locus panels of an irc_design_figure (left column)."""
+    return [ax for ax in fig.axes if ax.get_title().startswith("root locus")]
+
+
+def test_root_locus_figure_shows_every_closed_loop_pole():
+    """Fig. 11 at the gain of maximum damping for Eq. (2): three closed-loop poles, the roots of
+    s den - k (num + D den) (numpy, independent of python-control), all drawn and all inside the view. The
+    integrator's real pole (-1.6e4 rad/s, 0.93 w_n) lay outside the old fixed frame (-0.5 w_n)."""
+    from stagesim.irc.tuning import design_panel
+    from stagesim.plots import irc_design_figure
+
+    num, den = np.asarray(NUMERATORS["printed"]), np.asarray(EQ2_DEN)
+    d = design_irc(num, den, -4.0)
+    k = abs(d.gain)
+    roots = np.roots(np.polysub(np.polymul([1.0, 0.0], den), k * np.concatenate([[0.0], np.polyadd(num, -4.0 * den)])))
+    panel = design_panel("Eq. (2)", d)
+    np.testing.assert_allclose(np.sort_complex(panel["design_poles"]), np.sort_complex(roots), rtol=1e-9)
+    np.testing.assert_allclose(np.sort_complex(d.closed_loop_poles), np.sort_complex(roots), rtol=1e-6)
+    assert np.min(roots.real) < -0.5 * np.sqrt(den[2])  # the pole the old frame cut off
+    fig = irc_design_figure([panel])
+    try:
+        (ax,) = _locus_axes(fig)
+        marks = next(ln for ln in ax.get_lines() if ln.get_label().startswith("closed loop at the chosen gain"))
+        drawn = np.asarray(marks.get_xdata()) + 1j * np.asarray(marks.get_ydata())
+        np.testing.assert_allclose(np.sort_complex(drawn), np.sort_complex(roots), rtol=1e-9)
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        assert all(x0 < p.real < x1 and y0 < p.imag < y1 for p in roots)
+        assert not ax.texts  # nothing beyond the view, nothing to annotate
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
+def test_root_locus_names_the_poles_beyond_its_view():
+    """With a reach of 0.5 w_n the real pole (0.93 w_n) stays outside the frame of Fig. 11 and the figure
+    names it in an annotation; the resonant pair, beyond that reach too, is inside the frame anyway."""
+    from stagesim.irc.tuning import design_panel
+    from stagesim.plots import irc_design_figure, root_locus_view
+
+    panel = design_panel("Eq. (2)", design_irc(NUMERATORS["printed"], EQ2_DEN, -4.0))
+    poles = panel["design_poles"]
+    wn = np.sqrt(EQ2_DEN[2])
+    real = poles[np.argmin(np.abs(poles.imag))]
+    xlim, _, outside = root_locus_view(panel["plant_poles"], poles, reach=0.95)
+    assert len(outside) == 0 and xlim[0] < real.real
+    xlim, _, outside = root_locus_view(panel["plant_poles"], poles, reach=0.5)
+    assert outside.tolist() == [real] and xlim == pytest.approx((-0.5 * wn, 0.05 * wn), rel=1e-6)
+    fig = irc_design_figure([panel], reach=0.5)
+    try:
+        (ax,) = _locus_axes(fig)
+        (text,) = ax.texts
+        assert text.get_text().startswith("1 closed-loop pole beyond the view at ")
+        assert f"{real.real:.3g}" in text.get_text()
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
 # ---------------------------------------------------------------------------------- default stage
 
 @pytest.fixture(scope="module")

@@ -150,6 +150,43 @@ def test_difference_is_signed_and_relative_to_the_paper():
     assert Row("k", "q", 0.02, 0.015, "-", "s", "fitted", bound="<").relative_difference is None
 
 
+def test_scans_report_the_stack_voltage_and_warn_outside_its_range(default_stage):
+    """The scans section's stack voltage report on two real scans of the default stage: the paper's 15 um
+    IRC + ff scan at 400 Hz stays inside 0 - 100 V; a 24 um one at 200 Hz (97 % of the travel, charge
+    drive) goes below 0 V. The JSON holds each scan's range and the overall range per axis; the text states
+    the range and a warning naming exactly the scan that left it (and not the other)."""
+    import json as _json
+
+    from stagesim.reproduce import scan_voltage_report
+    from stagesim.scan.metrics import scan_metrics
+    from stagesim.scan.rollout import ScanSettings, run_scan, stage_travel_m
+    from stagesim.sweep import stage_plant
+
+    vmin, vmax = (tomllib.loads(DEFAULT_TOML.read_text())["piezo"][k] for k in ("voltage_min", "voltage_max"))
+    plant = stage_plant(default_stage)
+    wide = 0.97 * stage_travel_m(default_stage, plant)["x"]
+    scans = [(label, scan_metrics(run_scan(default_stage, ScanSettings(frequency_hz=f, periods=2, range_m=r),
+                                           plant=plant)))
+             for label, f, r in (("irc+ff 400 Hz", 400.0, 15e-6), ("irc+ff 200 Hz wide", 200.0, wide))]
+    data, text = scan_voltage_report(scans)
+    _json.dumps(data)
+    ok, wide_m = scans[0][1], scans[1][1]
+    assert not ok.voltage_out_of_range and wide_m.voltage_out_of_range_axes == ["x"]
+    assert [e["label"] for e in data["scans"]] == ["irc+ff 400 Hz", "irc+ff 200 Hz wide"]
+    assert [e["voltage_out_of_range_axes"] for e in data["scans"]] == [[], ["x"]]
+    assert data["voltage_out_of_range"] is True and data["voltage_out_of_range_scans"] == ["irc+ff 200 Hz wide"]
+    assert data["stack_voltage_min_v"]["x"] == wide_m.stack_voltage_min_v["x"] < vmin
+    assert data["stack_voltage_max_v"]["x"] == max(m.stack_voltage_max_v["x"] for _, m in scans)
+    assert data["scans"][1]["stack_voltage_limits_v"]["x"] == [vmin, vmax]
+    assert f"x {data['stack_voltage_min_v']['x']:.2f} to " in text
+    assert f"(amplifier range {vmin:g} to {vmax:g} V)" in text
+    warning = text.split("**Warning**")[1]
+    assert "in 1 of 2 scans" in warning and "irc+ff 200 Hz wide (x " in warning and "400 Hz" not in warning
+    # Without the wide scan there is nothing to warn about.
+    data, text = scan_voltage_report(scans[:1])
+    assert data["voltage_out_of_range"] is False and "Warning" not in text
+
+
 def test_reproduce_bad_section_exits_2(tmp_path, capsys):
     code = main(["reproduce", str(DEFAULT_TOML), "--out", str(tmp_path), "--only", "nonsense"])
     assert code == 2
@@ -213,6 +250,9 @@ def test_scans_section_report_json_and_recording(tmp_path, capsys):
     data = json.loads((tmp_path / "results.json").read_text())
     sec = data["sections"]["scans"]
     rows = {r["key"]: r for r in sec["rows"]}
+    voltage = sec["data"]["stack_voltage"]
+    assert len(voltage["scans"]) == 16 and set(voltage["stack_voltage_min_v"]) == {"x", "y"}
+    assert "Stack voltage over these scans" in (tmp_path / "report.md").read_text()
     table = _table_after((tmp_path / "report.md").read_text(), f"## {sec['title']}")
     assert list(table) == list(rows)
     for r in rows.values():

@@ -22,7 +22,7 @@ from stagesim.drive.assembly import build_driven_model
 from stagesim.exceptions import InputError
 from stagesim.scan.feedforward import Feedforward, invert_triangle, paper_harmonic_count, sampled_plant
 from stagesim.scan.iterative import correct_feedforward, harmonic_coefficients, refined_scan
-from stagesim.scan.metrics import residual_oscillation, scan_metrics
+from stagesim.scan.metrics import residual_oscillation, scan_metrics, voltage_out_of_range
 from stagesim.scan.reference import HarmonicSignal, Triangle, fade_in, scan_pattern
 from stagesim.scan.rollout import ScanSettings, run_scan
 
@@ -469,6 +469,58 @@ def test_saturation_is_detected_from_the_plugin_state(default_stage, plant, irc)
     assert r.axes["x"].amplifier_command.max() <= 10.0 and r.axes["x"].amplifier_command.min() >= 0.0
 
 
+def test_voltage_out_of_range_is_beyond_the_rails_only():
+    limits = {"x": (0.0, 100.0), "y": (-20.0, 120.0)}
+    assert voltage_out_of_range({"x": (0.0, 100.0), "y": (-20.0, 120.0)}, limits) == []
+    assert voltage_out_of_range({"x": (-1e-8, 100.0), "y": (-20.0, 120.0)}, limits) == []  # within 1e-9 of 100 V
+    assert voltage_out_of_range({"x": (-6.4, 93.6), "y": (-20.0, 120.5)}, limits) == ["x", "y"]
+    assert voltage_out_of_range({"x": (5.0, 100.001), "y": (0.0, 1.0)}, limits) == ["x"]
+
+
+def _design_rails():
+    import tomllib
+
+    from conftest import DEFAULT_TOML
+
+    piezo = tomllib.loads(DEFAULT_TOML.read_text())["piezo"]
+    return piezo["voltage_min"], piezo["voltage_max"]
+
+
+def _near_full_range_m(stage, plant) -> float:
+    """97 % of the x travel over the stack's rails: 24.08 um on the default stage."""
+    from stagesim.scan.rollout import stage_travel_m
+
+    return 0.97 * stage_travel_m(stage, plant)["x"]
+
+
+def test_stack_voltage_outside_the_rails_is_reported_not_clipped(default_stage, plant, irc):
+    """A 24 um IRC + ff scan at 200 Hz (97 % of the x travel) under charge drive: the charge stays within
+    its rails (C_p x 0 ... C_p x 100 V, no sample saturated), but the stack voltage, which follows the charge
+    through the dielectric hysteresis, goes below the design's piezo.voltage_min = 0 V (measured -1.8 V):
+    reported per axis over every physics step (so at least as far as the controller samples go), flagged,
+    and left as simulated."""
+    from stagesim.cli_scan import scan_json
+
+    vmin, vmax = _design_rails()
+    wide = _near_full_range_m(default_stage, plant)
+    r = _scan(default_stage, plant, irc, frequency_hz=200.0, periods=2, range_m=wide)
+    m = scan_metrics(r)
+    tr = r.axes["x"]
+    lo, hi = r.stack_voltage_range_v["x"]
+    assert lo <= tr.stack_voltage.min() and hi >= tr.stack_voltage.max()
+    assert tr.stack_voltage.min() - lo < 1.0  # the steps between samples add little
+    assert lo < vmin and vmin <= hi <= vmax
+    assert np.any(tr.stack_voltage < vmin)  # not clipped
+    assert r.stack_voltage_limits_v == {"x": (vmin, vmax), "y": (vmin, vmax)}
+    assert not m.saturated and m.voltage_out_of_range and m.voltage_out_of_range_axes == ["x"]
+    assert vmin <= m.stack_voltage_min_v["y"] <= m.stack_voltage_max_v["y"] <= vmax  # the holding axis
+    assert (m.stack_voltage_min_v["x"], m.stack_voltage_max_v["x"]) == (lo, hi)
+    out = json.loads(json.dumps(scan_json(r, m)))
+    assert out["voltage_out_of_range"] is True and out["voltage_out_of_range_axes"] == ["x"]
+    assert out["stack_voltage_min_v"]["x"] == lo and out["stack_voltage_max_v"]["x"] == hi
+    assert out["stack_voltage_limits_v"] == {"x": [vmin, vmax], "y": [vmin, vmax]}
+
+
 # ---------------------------------------------------------------- command line
 
 def _cli(argv, monkeypatch):
@@ -499,12 +551,37 @@ def test_cli_scan_json_plot_csv(tmp_path, monkeypatch, capsys):
         assert key in out
     assert out["controller"] == "irc+ff" and out["drive"] == "charge" and out["harmonics_used"] == 13
     assert out["saturated"] is False
+    # 15 um at 400 Hz keeps both stacks inside their rails (x about 16 - 73 V, y holding at 50 V).
+    vmin, vmax = _design_rails()
+    assert out["voltage_out_of_range"] is False and out["voltage_out_of_range_axes"] == []
+    assert out["stack_voltage_limits_v"] == {"x": [vmin, vmax], "y": [vmin, vmax]}
+    for a in ("x", "y"):
+        assert vmin < out["stack_voltage_min_v"][a] <= out["stack_voltage_max_v"][a] < vmax
+    assert out["stack_voltage_max_v"]["x"] - out["stack_voltage_min_v"]["x"] > 40.0
     assert png.stat().st_size > 10_000
     header = csv.read_text().splitlines()[0].split(",")
     assert header[:3] == ["time_s", "metric_window", "x_reference_m"] and "y_stack_voltage_v" in header
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert rows.shape == (400, len(header))  # 10 ms at 40 kHz
     assert out["ff_trials"] == 0 and out["ff_trial_rms_error_m"] == []
+
+
+def test_cli_warns_when_the_stack_voltage_leaves_its_range(default_stage, plant, monkeypatch, capsys):
+    """The text output gives every axis's stack voltage range beside its rails and, for the 24 um scan
+    whose x stack goes below 0 V, says so on that line and in a warning on stderr (the exit code stays 0:
+    a report, not an error)."""
+    vmin, vmax = _design_rails()
+    code = _cli(["scan", "--freq-hz", "200", "--periods", "2", "--range-m",
+                 f"{_near_full_range_m(default_stage, plant):.6g}"], monkeypatch)
+    cap = capsys.readouterr()
+    assert code == 0
+    (line,) = [ln for ln in cap.out.splitlines() if ln.startswith("stack voltage [V]: ")]
+    assert f"(range {vmin:g} to {vmax:g})" in line and line.endswith("; OUTSIDE the range on x")
+    low = float(line.split("x ")[1].split(" to ")[0])
+    assert low < vmin
+    (warning,) = [ln for ln in cap.err.splitlines() if "stack voltage" in ln]
+    assert warning.startswith(f"stagesim: warning: the x stack voltage reached {low:.2f} to ")
+    assert f"outside the amplifier's range {vmin:g} to {vmax:g} V" in warning and "not clipped" in warning
 
 
 def test_cli_scan_axis_syntax(monkeypatch, capsys):

@@ -232,6 +232,60 @@ def test_csv_round_trip(model_result, tmp_path):
     np.testing.assert_array_equal(back.frequency_hz, model_result.frf.frequency_hz)
 
 
+# ------------------------------------------------------------------------------------------------ phase
+
+def test_wrap_phase_deg_folds_by_whole_turns():
+    from stagesim.frf import wrap_phase_deg
+
+    ph = np.array([-1000.0, -540.0, -180.0, -179.5, 0.0, 180.0, 359.0, 725.0])
+    for lo in (-180.0, -270.0, -90.0):
+        w = wrap_phase_deg(ph, lo)
+        assert np.all((w > lo) & (w <= lo + 360.0))
+        turns = np.mod(w - ph, 360.0)  # whole turns: 0 (or 360 - round-off)
+        assert np.all(np.minimum(turns, 360.0 - turns) < 1e-9)
+    np.testing.assert_array_equal(wrap_phase_deg([-180.0, 180.0, -540.0]), [180.0, 180.0, 180.0])  # (-180, 180]
+    np.testing.assert_array_equal(wrap_phase_deg([-180.0, -190.0], -270.0), [-180.0, -190.0])
+
+
+def test_phase_data_stays_unwrapped_and_the_plot_folds_it(model_result):
+    """phase_deg (CSV, JSON, recordings) is the unwrapped phase, starting in [-180, 180] at 10 Hz and equal
+    to the angle of G modulo 360; the cross channels run past -1000 deg. The Bode plot draws every phase
+    inside one 360-degree window per panel: the diagonal channels in (-270, 90], which holds their whole
+    phase (0 deg at DC to -191 deg past the higher modes) with no wrap; the cross channels in a window
+    they leave and re-enter, with the line broken (NaN) at each wrap."""
+    from stagesim.frf import phase_window_deg
+    from stagesim.plots import bode_grid
+
+    frf = model_result.frf
+    for ch in frf.channels:
+        ph = frf.phase_deg(ch)
+        assert -180.0 <= ph[0] <= 180.0
+        assert np.max(np.abs(np.diff(ph))) < 180.0
+        np.testing.assert_allclose(np.exp(1j * np.radians(ph)), np.exp(1j * np.angle(frf.channel(ch))), atol=1e-12)
+    assert min(frf.phase_deg("y:x").min(), frf.phase_deg("x:y").min()) < -1000.0
+    for ch in ("x:x", "y:y"):
+        assert phase_window_deg([frf.phase_deg(ch)]) == -270.0
+        assert -270.0 < frf.phase_deg(ch).min() and frf.phase_deg(ch).max() <= 90.0
+    fig = bode_grid([(frf, "model")])
+    try:
+        n = len(frf.axes)
+        grid = np.array(fig.axes).reshape(2 * n, n)
+        for ch, (o, i) in frf.channels.items():
+            ax = grid[2 * o + 1, i]
+            lo, hi = ax.get_ylim()
+            assert hi - lo == pytest.approx(360.0) and lo == phase_window_deg([frf.phase_deg(ch)])
+            (line,) = ax.get_lines()
+            y = np.asarray(line.get_ydata(), dtype=float)
+            shown = y[np.isfinite(y)]
+            assert shown.size == len(frf.frequency_hz) and np.all((shown > lo) & (shown <= hi)), ch
+            gaps = np.count_nonzero(~np.isfinite(y))
+            assert (gaps == 0) if ch in ("x:x", "y:y") else (gaps >= 2), ch
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
 @pytest.mark.parametrize("text, key", [
     ("f,g_x:x_mag_db,g_x:x_phase_deg\n1,0,0\n2,0,0\n", "frequency_hz"),
     ("frequency_hz,g_x:x_mag_db\n1,0\n2,0\n", "g_x:x_phase_deg"),

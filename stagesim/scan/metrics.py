@@ -16,6 +16,15 @@ paper's measurement):
 * ``cross_axis_error_m``: the largest, over the axes that do not scan, RMS of an axis's measured motion
   about its operating point over the fast axis's central range (``cross_axis_errors_m`` per axis); None
   when no axis holds (a one-axis stage, or a raster of both axes of an XY stage).
+
+Per axis of the stage, moving or holding, over the whole record (settling included, every physics step):
+
+* ``stack_voltage_min_v``, ``stack_voltage_max_v``: the lowest and highest stack voltage [V]
+  (:attr:`ScanResult.stack_voltage_range_v`), beside ``stack_voltage_limits_v``, the stack's
+  ``voltage_min`` and ``voltage_max`` (the amplifier's range in stack volts);
+* ``voltage_out_of_range_axes``: the axes whose stack voltage left [voltage_min, voltage_max] by more than
+  :data:`VOLTAGE_TOLERANCE` of the span. Under charge drive the rails bound the charge and the voltage can
+  pass them (docs/drive.md, Remanence); this is a report, the simulation does not clip the voltage.
 """
 
 from __future__ import annotations
@@ -27,10 +36,15 @@ from scipy import signal
 
 from stagesim.exceptions import InputError
 
-__all__ = ["AxisMetrics", "ScanMetrics", "residual_oscillation", "scan_metrics"]
+__all__ = ["AxisMetrics", "ScanMetrics", "residual_oscillation", "scan_metrics", "voltage_out_of_range",
+           "VOLTAGE_TOLERANCE"]
 
 #: Band of the residual oscillation around the first resonance f_r: [f_r / 1.5, 1.5 f_r].
 RESONANCE_BAND_FACTOR = 1.5
+
+#: A stack voltage beyond its rail by more than this fraction of the span (voltage_max - voltage_min) is
+#: out of range: round-off of the drive law's steps stays far below it [1].
+VOLTAGE_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -81,6 +95,12 @@ class ScanMetrics:
         A DAC or ADC saturated anywhere in the record.
     cross_axis_errors_m : dict of str to float
         RMS motion of each axis that does not scan [m].
+    stack_voltage_min_v, stack_voltage_max_v : dict of str to float
+        Per axis of the stage, the lowest and highest stack voltage of the record [V].
+    stack_voltage_limits_v : dict of str to (float, float)
+        Per axis, its stack's voltage_min and voltage_max [V].
+    voltage_out_of_range_axes : list of str
+        Axes whose stack voltage left its limits (:func:`voltage_out_of_range`).
     """
 
     axes: dict
@@ -88,6 +108,15 @@ class ScanMetrics:
     cross_axis_error_m: float | None
     saturated: bool
     cross_axis_errors_m: dict = field(default_factory=dict)
+    stack_voltage_min_v: dict = field(default_factory=dict)
+    stack_voltage_max_v: dict = field(default_factory=dict)
+    stack_voltage_limits_v: dict = field(default_factory=dict)
+    voltage_out_of_range_axes: list = field(default_factory=list)
+
+    @property
+    def voltage_out_of_range(self) -> bool:
+        """True if any axis's stack voltage left its stack's [voltage_min, voltage_max]."""
+        return bool(self.voltage_out_of_range_axes)
 
     @property
     def rms_error_m(self) -> float:
@@ -139,6 +168,32 @@ def residual_oscillation(error: np.ndarray, rate_hz: float, resonance_hz: float,
     return float(np.sqrt(np.mean(signal.sosfiltfilt(sos, error, padlen=padlen) ** 2)))
 
 
+def voltage_out_of_range(ranges_v: dict, limits_v: dict, tolerance: float = VOLTAGE_TOLERANCE) -> list[str]:
+    """Axes whose stack voltage range leaves its limits.
+
+    Parameters
+    ----------
+    ranges_v : dict of str to (float, float)
+        Per axis, the lowest and highest stack voltage reached [V].
+    limits_v : dict of str to (float, float)
+        Per axis, voltage_min and voltage_max of its stack [V].
+    tolerance : float
+        Allowance beyond a limit, as a fraction of the span voltage_max - voltage_min [1].
+
+    Returns
+    -------
+    list of str
+        The axes of `ranges_v`, in its order, with min < voltage_min - tol or max > voltage_max + tol.
+    """
+    out = []
+    for a, (lo, hi) in ranges_v.items():
+        vmin, vmax = limits_v[a]
+        tol = tolerance * (vmax - vmin)
+        if lo < vmin - tol or hi > vmax + tol:
+            out.append(a)
+    return out
+
+
 def scan_metrics(result, central_fraction: float = 0.9) -> ScanMetrics:
     """Metrics of a :class:`stagesim.scan.rollout.ScanResult` (module notes).
 
@@ -178,5 +233,10 @@ def scan_metrics(result, central_fraction: float = 0.9) -> ScanMetrics:
     errors = {a: float(np.sqrt(np.mean(tr.measured[central[fast]] ** 2)))
               for a, tr in result.axes.items() if a not in result.pattern.triangles}
     cross = max(errors.values()) if errors else None
+    ranges, limits = result.stack_voltage_range_v, result.stack_voltage_limits_v
     return ScanMetrics(axes=out, fast_axis=fast, cross_axis_error_m=cross, saturated=result.saturated,
-                       cross_axis_errors_m=errors)
+                       cross_axis_errors_m=errors,
+                       stack_voltage_min_v={a: float(lo) for a, (lo, _) in ranges.items()},
+                       stack_voltage_max_v={a: float(hi) for a, (_, hi) in ranges.items()},
+                       stack_voltage_limits_v={a: (float(lo), float(hi)) for a, (lo, hi) in limits.items()},
+                       voltage_out_of_range_axes=voltage_out_of_range(ranges, limits))

@@ -17,7 +17,13 @@ per axis, sample k at t_k = k T (T = 1 / 40 kHz):
   module with the same quantiser;
 * ADC: y_k = Q(p(t_k) / s + n_k), p the sensor's displacement, n_k white noise of ``sensor.noise_rms``
   (1 nm); in closed loop the plugin's own measurement (its state), in open loop seeded numpy noise;
-* measured displacement: s y_k minus the operating point; error = measured - reference.
+* measured displacement: s y_k minus the operating point; error = measured - reference;
+* stack voltage: the drive plugin's state, per sample (:attr:`AxisTrace.stack_voltage`, at the end of
+  each controller period) and its lowest and highest value over every physics step of the record,
+  settling included (:attr:`ScanResult.stack_voltage_range_v`), beside the stack's rails
+  (:attr:`ScanResult.stack_voltage_limits_v`). Under charge drive the amplifier's rails bound the charge,
+  not the voltage: the stack voltage follows the charge through the dielectric hysteresis and can leave
+  the rails (docs/drive.md, Remanence). Nothing clips it; :mod:`stagesim.scan.metrics` reports it.
 
 Timeline: ``settle_s`` of settling, then N periods of the fast triangle. The input and the reference
 are faded in with a raised cosine over the first period (``fade_in``), so the stage is not kicked from
@@ -232,6 +238,11 @@ class ScanResult:
         Physics timestep [s].
     wall_s : float
         Wall time of the rollout [s].
+    stack_voltage_range_v : dict of str to (float, float)
+        Per axis, the lowest and highest stack voltage over every physics step, the initial state and the
+        settling included [V].
+    stack_voltage_limits_v : dict of str to (float, float)
+        Per axis, its stack's ``voltage_min`` and ``voltage_max``, the amplifier's range in stack volts [V].
     """
 
     settings: ScanSettings
@@ -254,6 +265,8 @@ class ScanResult:
     steps: int = 0
     timestep: float = 0.0
     wall_s: float = 0.0
+    stack_voltage_range_v: dict = field(default_factory=dict)
+    stack_voltage_limits_v: dict = field(default_factory=dict)
 
     @property
     def simulated_s(self) -> float:
@@ -468,6 +481,9 @@ def run_scan(stage, settings: ScanSettings, *, plant=None, gains: dict | None = 
     plug = {a: np.empty((nk, 7)) for a in names} if sm.closed_loop else None
     # Drive state per sample: voltage, charge, effective voltage, amplifier input r.
     drv = {a: np.empty((nk, 4)) for a in names}
+    # Lowest and highest stack voltage over every physics step, from the initial state on.
+    v_lo = {a: float(sm.initial_state[sm.drive_state_index[a] + 1]) for a in names}
+    v_hi = dict(v_lo)
     nstate = mujoco.mj_stateSize(model, _FULL)
     chunk = _CHUNK_SAMPLES * steps
     data = mujoco.MjData(model)
@@ -503,6 +519,8 @@ def run_scan(stage, settings: ScanSettings, *, plant=None, gains: dict | None = 
             # The drive at the end of each controller period, just before the next DAC update.
             di = sm.drive_state_index[a]
             drv[a][k0:k1] = state_buf[0, rows + steps - 1][:, [di + 1, di + 2, di + 4, di + 0]]
+            v_lo[a] = min(v_lo[a], float(np.min(state_buf[0, :n, di + 1])))
+            v_hi[a] = max(v_hi[a], float(np.max(state_buf[0, :n, di + 1])))
         # Poses at t = j / pose_rate (the state after step n is at time (n + 1) h).
         prow = np.arange((pose_every - 1 - start) % pose_every, n, pose_every)
         pose_rows.append(state_buf[0, prow, 1:1 + nq].copy())
@@ -563,7 +581,10 @@ def run_scan(stage, settings: ScanSettings, *, plant=None, gains: dict | None = 
                       operating_point_m=dict(sm.operating_point_m), resonance_hz=resonance,
                       pose_time=np.concatenate(pose_t), body_names=body_names,
                       xpos=xpos, xquat=xquat, gains=dict(sm.gains), feedthroughs=dict(sm.feedthroughs),
-                      mujoco_warnings=warning_counts(data), steps=int(nstep), timestep=float(h), wall_s=float(wall))
+                      mujoco_warnings=warning_counts(data), steps=int(nstep), timestep=float(h), wall_s=float(wall),
+                      stack_voltage_range_v={a: (v_lo[a], v_hi[a]) for a in names},
+                      stack_voltage_limits_v={a: (float(sm.drive_configs[a].voltage_min),
+                                                  float(sm.drive_configs[a].voltage_max)) for a in names})
 
 
 def check_scan_model(scan_model: DrivenModel, settings: ScanSettings) -> None:
