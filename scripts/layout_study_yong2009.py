@@ -1,0 +1,233 @@
+"""Layout study for a decoupled reference stage (issue 14): where the cross-coupling of lever layouts comes from.
+
+    python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
+
+What it computes
+----------------
+Seven lever layouts of the reference stage, each built from ``models/yong2009.toml`` by editing its design
+data (:data:`LAYOUTS`; the dimensions stay the committed ones unless a layout says otherwise), with the
+elastic-part model's settings (``leaf_model = "timoshenko_3d"``, ``flexure_mass = "ends"``), once with
+rigid and once with elastic parts (``simulation.parts``). For each: the first in-plane modes of both axes
+and the platform's direction in the x mode (its axis is 0 deg), the x statics (travel, k_s / k_piezo,
+effective amplification, cross-axis motion), the low-frequency coupling G_yx / G_xx with aligned sensors,
+the largest |G_yx / G_xx| from 10 Hz to 1.2 f_x and where it is, the lowest mode and the x lever's twist
+mode (:func:`stagesim.modes.twist_mode`). Every number is a prediction of the lumped model; nothing is
+fitted here (the dimensions were fitted to the paper for the committed layout only).
+
+Layouts (axis frame: u along the drive, v across; the lever lies along v)
+----------------------------------------------------------------------------
+``committed``      the committed file: pivot and input hinge on the lever's back face, output hinge on its
+                   front face; the pivot-to-output vector has a component w + 2R along u.
+``front``          all three hinge centres on one line along v on the lever's front face (pivot-to-output
+                   perpendicular to the drive); the stack sits in front of the lever at its far end and
+                   pushes back (a first-class lever: input beyond the pivot, output moving forward).
+``front_tab``      ``front`` with the output hinge on a tab OUTPUT_TAB forward of the hinge line, which
+                   cancels the lateral motion of the output under load (the lever's bending).
+``front_tab_long`` ``front_tab`` with every inner-section pair LONG_PAIR long (softer across, the paper's
+                   "flexible in the axis perpendicular to the motion").
+``front_tab_mid``  ``front_tab`` without the sensor target block: each sensor reads the platform's edge at
+                   mid-plane (the plate is then symmetric about its mid-plane, so out-of-plane modes do not
+                   reach the in-plane sensors).
+``front_tab_long_mid``  ``front_tab_long`` with the sensors of ``front_tab_mid``.
+``slotted``        all three hinge centres on the lever's centre line: the stack and the drive bar's stem
+                   reach into slots at the lever's ends, the pivot's frame island sits in a window.
+
+The lever's overhang is 0.5 mm in the ``front`` layouts (at 2 mm its end would overlap the other axis'
+stack base at the committed dimensions).
+
+Results are written to ``scripts/layout_study_yong2009.json``; docs/model.md ("Decoupling the reference
+stage") has the table and what it shows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from stagesim.design import design_from_dict
+from stagesim.design.write import set_value
+from stagesim.modes import compute_modes, in_plane_stage_mode, twist_mode
+from stagesim.stage import build_stage
+from stagesim.statics import compute_statics
+from stagesim.sweep import low_frequency_coupling_db, stage_plant
+
+ROOT = Path(__file__).resolve().parents[1]
+DESIGN_FILE = ROOT / "models" / "yong2009.toml"
+RESULTS = ROOT / "scripts" / "layout_study_yong2009.json"
+#: Output tab of ``front_tab`` [m]: the lateral motion of the output hinge at full stroke changes sign
+#: between 3 and 4 mm at the committed dimensions (elastic parts); 3.5 mm is near its zero.
+OUTPUT_TAB = 3.5e-3
+#: Inner-section pair length of ``front_tab_long`` [m] (committed: 6 mm).
+LONG_PAIR = 10e-3
+#: Band of the largest cross-coupling ratio: 10 Hz to this multiple of the x mode (issue 14's acceptance).
+BAND_FACTOR = 1.2
+
+
+def _template(d: dict) -> dict:
+    return next(t for t in d["templates"] if t["name"] == "axis")
+
+
+def _item(items: list, name: str) -> dict:
+    return next(i for i in items if i["name"] == name)
+
+
+def _model_settings(d: dict) -> dict:
+    d["leaf_model"] = "timoshenko_3d"
+    d["simulation"]["flexure_mass"] = "ends"
+    for use in d["use"]:
+        use.setdefault("parameters", {})["sensor_misalignment"] = 0.0
+    return d
+
+
+def committed(d: dict) -> dict:
+    return d
+
+
+def front(d: dict) -> dict:
+    """Hinges on the front face, stack in front at the far end (first-class lever)."""
+    p, t = d["parameters"], _template(d)
+    p["overhang"] = 0.5e-3
+    p["output_tab"] = 0.0
+    p["u_lev1"] = "u_bar0 - 2 * R_hinge - output_tab"
+    p["v_input"] = "v_pivot - input_arm"
+    lever = _item(t["parts"], "lever")
+    lever["shapes"] = [{"rect": {"centre": ["(u_lev0 + u_lev1) / 2", "v_input / 2"],
+                                 "size": ["lever_width", "hinge_width + 2 * overhang - v_input"]}}]
+    for name, v in (("pivot", "v_pivot"), ("input_hinge", "v_input")):
+        f = _item(t["flexures"], name)
+        f["centre"], f["direction"] = ["u_lev1 + R_hinge", v], [-1.0, 0.0]
+    stack = _item(t["stacks"], "piezo")
+    stack["tip"], stack["direction"] = ["u_lev1 + 2 * R_hinge", "v_input"], [-1.0, 0.0]
+    return d
+
+
+def front_tab(d: dict) -> dict:
+    d = front(d)
+    d["parameters"]["output_tab"] = OUTPUT_TAB
+    _item(_template(d)["parts"], "lever")["shapes"].append(
+        {"rect": {"centre": ["u_lev1 + output_tab / 2", 0.0], "size": ["output_tab", "hinge_width"]}})
+    return d
+
+
+def front_tab_long(d: dict) -> dict:
+    d = front_tab(d)
+    d["parameters"]["pair_length"] = LONG_PAIR
+    return d
+
+
+def _midplane_sensors(d: dict) -> dict:
+    """No target block; each sensor reads the platform's edge facing away from its drive, at mid-plane."""
+    platform = next(p for p in d["parts"] if p.get("role") == "platform")
+    platform["shapes"] = [s for s in platform["shapes"] if "z" not in s]
+    _item(_template(d)["sensors"], "sensor")["point"] = ["P", 0.0, 0.0]
+    return d
+
+
+def front_tab_mid(d: dict) -> dict:
+    return _midplane_sensors(front_tab(d))
+
+
+def front_tab_long_mid(d: dict) -> dict:
+    return _midplane_sensors(front_tab_long(d))
+
+
+def slotted(d: dict) -> dict:
+    """Hinge centres on the lever's centre line, in slots (stack, drive stem) and a window (pivot island)."""
+    p, t = d["parameters"], _template(d)
+    p.update({
+        "slot_clearance": 1.5e-3, "stack_slot": 6.5e-3, "window_depth": 5.5e-3,
+        "u_lev1": "u_bar0 - slot_clearance", "u_hinge": "u_lev1 - lever_width / 2",
+        "v_input": "v_pivot - input_arm", "a_pivot": "hinge_width / 2 + 1e-3 + slot_clearance",
+        "a_output": "hinge_width / 2 + slot_clearance", "v_lo": "v_input - hinge_width / 2 - overhang",
+        "v_hi": "hinge_width / 2 + overhang",
+    })
+    back = "u_hinge - R_hinge"
+    box = lambda u0, v0, u1, v1: {"polygon": [[u0, v0], [u1, v0], [u1, v1], [u0, v1]]}  # noqa: E731
+    _item(t["parts"], "lever")["shapes"] = [
+        box("u_lev0", "v_lo", back, "v_hi"),
+        box(back, "v_input + stack_slot", "u_lev1", "v_pivot - a_pivot"),
+        box(back, "v_pivot + a_pivot", "u_lev1", "-a_output"),
+        box("u_hinge + R_hinge + window_depth", "v_pivot - a_pivot", "u_lev1", "v_pivot + a_pivot"),
+    ]
+    _item(t["parts"], "drive_bar")["shapes"].append(
+        box("u_hinge + R_hinge", "-hinge_width / 2", "u_bar0", "hinge_width / 2"))
+    for name, v, direction in (("pivot", "v_pivot", -1.0), ("input_hinge", "v_input", -1.0),
+                               ("output_hinge", 0.0, 1.0)):
+        f = _item(t["flexures"], name)
+        f["centre"], f["direction"] = ["u_hinge", v], [direction, 0.0]
+    stack = _item(t["stacks"], "piezo")
+    stack["tip"], stack["direction"] = ["u_hinge + R_hinge", "v_input"], [-1.0, 0.0]
+    return d
+
+
+LAYOUTS = {f.__name__: f for f in (committed, front, front_tab, front_tab_long, front_tab_mid, front_tab_long_mid,
+                                    slotted)}
+
+
+def study(name: str, parts: str) -> dict:
+    """The predicted numbers of one layout with `parts` ``"rigid"`` or ``"elastic"`` (module notes)."""
+    d = _model_settings(LAYOUTS[name](tomllib.loads(DESIGN_FILE.read_text())))
+    set_value(d, "simulation.parts", parts)
+    stage = build_stage(design_from_dict(d))
+    modal = compute_modes(stage.model, stage.linear, 16)
+    mx, my = in_plane_stage_mode(modal, "x"), in_plane_stage_mode(modal, "y")
+    x = compute_statics(stage).axes["x"]
+    plant = stage_plant(stage)
+    f = np.logspace(1, np.log10(BAND_FACTOR * mx.frequency_hz), 4000)
+    g = plant.frequency_response(f)
+    ratio_db = 20 * np.log10(np.abs(g[:, 1, 0] / g[:, 0, 0]))
+    k = int(np.argmax(ratio_db))
+    return {
+        "first_mode_x_hz": mx.frequency_hz, "first_mode_y_hz": my.frequency_hz,
+        "x_mode_direction_deg": mx.platform_direction_deg,
+        "travel_x_m": x.travel, "stiffness_ratio_x": x.structure_stiffness_ratio,
+        "amplification_effective_x": x.amplification_effective, "cross_axis_x": x.cross_axis_ratio,
+        "coupling_yx_low_db": low_frequency_coupling_db(plant)["y:x"],
+        "coupling_yx_band_max_db": float(ratio_db[k]), "coupling_yx_band_max_at_hz": float(f[k]),
+        "lowest_mode": modal.modes[0].label, "lowest_mode_hz": modal.modes[0].frequency_hz,
+        "lever_twist_x_hz": twist_mode(modal, "x_lever").frequency_hz,
+    }
+
+
+def table(results: dict) -> str:
+    rows = ["| layout | parts | f_x [Hz] | f_y [Hz] | x mode dir. [deg] | travel [um] | k_s/k_p | A_eff | "
+            "cross-axis [%] | G_yx/G_xx low [dB] | band max [dB] at [Hz] | lowest mode [Hz] |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, by_parts in results.items():
+        for parts, r in by_parts.items():
+            rows.append(
+                f"| {name} | {parts} | {r['first_mode_x_hz']:.0f} | {r['first_mode_y_hz']:.0f} | "
+                f"{r['x_mode_direction_deg']:+.1f} | {r['travel_x_m'] * 1e6:.2f} | {r['stiffness_ratio_x']:.3f} | "
+                f"{r['amplification_effective_x']:.2f} | {r['cross_axis_x'] * 100:.2f} | "
+                f"{r['coupling_yx_low_db']:.1f} | {r['coupling_yx_band_max_db']:.1f} at "
+                f"{r['coupling_yx_band_max_at_hz']:.0f} | {r['lowest_mode']} {r['lowest_mode_hz']:.0f} |")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default=",".join(LAYOUTS), help="layouts, comma-separated")
+    parser.add_argument("--parts", default="rigid,elastic", help="part models, comma-separated")
+    parser.add_argument("--json", type=Path, default=RESULTS, help="results file (merged)")
+    args = parser.parse_args(argv)
+    results = json.loads(args.json.read_text()) if args.json.exists() else {}
+    for name in args.only.split(","):
+        if name not in LAYOUTS:
+            print(f"--only: unknown layout {name!r} (known: {', '.join(LAYOUTS)})", file=sys.stderr)
+            return 2
+        for parts in args.parts.split(","):
+            results.setdefault(name, {})[parts] = study(name, parts)
+            print(f"{name} {parts}: {json.dumps(results[name][parts])}", file=sys.stderr, flush=True)
+            args.json.write_text(json.dumps(results, indent=1) + "\n")
+    print(table({n: results[n] for n in LAYOUTS if n in results}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
