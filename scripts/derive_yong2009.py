@@ -24,7 +24,7 @@ Two properties the geometry cannot give are then calibrated from the paper's ide
                           drive) and 1.6 % (charge drive), by scripts/calibrate_hysteresis.py (docs/drive.md).
 
 Every other number the model reports (amplification, cross-axis motion, stresses, all other modes, G_xy)
-is a consequence, not a fit. Run:  python scripts/derive_yong2009.py [--write]
+is a consequence, not a fit. Run:  python scripts/derive_yong2009.py [--write | --check]
 """
 
 from __future__ import annotations
@@ -168,10 +168,8 @@ def calibrated_sensor_misalignment(design_data: dict) -> float:
     return float(min(roots, key=abs))
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true", help="write models/yong2009.toml")
-    args = parser.parse_args(argv)
+def derive() -> tuple[dict, float, dict]:
+    """Fit, round and calibrate: the design data, the y sensor's misalignment [rad] and the report."""
     x0 = np.array([f[1] for f in FREE])
     lo = np.array([f[2] for f in FREE])
     hi = np.array([f[3] for f in FREE])
@@ -195,14 +193,37 @@ def main(argv=None) -> int:
         "model": got,
         "twist_drop_hz": got["twist_hz"] - got["beam_hinge_twist_hz"],
     }
+    return data, misalignment, report
+
+
+def written_text(data: dict, misalignment: float, text: str | None = None) -> str:
+    """The design file's text with the derived numbers in place (the committed text by default)."""
+    text = DESIGN_FILE.read_text() if text is None else text
+    values = {name: v for name, v in data["parameters"].items() if not isinstance(v, str)}
+    return write_values(text, {"parameters": values, "damping": data["damping"],
+                               "piezo.hysteresis": data["piezo"]["hysteresis"]}, misalignment)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--write", action="store_true", help="write models/yong2009.toml")
+    group.add_argument("--check", action="store_true",
+                       help="exit 1 unless models/yong2009.toml already holds the derived numbers")
+    args = parser.parse_args(argv)
+    data, misalignment, report = derive()
     print(json.dumps(report, indent=2))
+    text = DESIGN_FILE.read_text()
+    new = written_text(data, misalignment, text)
     if args.write:
-        values = {name: v for name, v in data["parameters"].items() if not isinstance(v, str)}
-        text = write_values(DESIGN_FILE.read_text(), {
-            "parameters": values, "damping": data["damping"], "piezo.hysteresis": data["piezo"]["hysteresis"],
-        }, misalignment)
-        DESIGN_FILE.write_text(text)
+        DESIGN_FILE.write_text(new)
         print(f"wrote {DESIGN_FILE}", file=sys.stderr)
+    elif args.check and new != text:
+        changed = [f"  file: {a.strip()}\n  derived: {b.strip()}" for a, b in zip(text.splitlines(), new.splitlines())
+                   if a != b]
+        print(f"{DESIGN_FILE} differs from the derivation in {len(changed)} lines:\n" + "\n".join(changed),
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -221,7 +242,10 @@ def write_values(text: str, tables: dict[str, dict], misalignment: float) -> str
             line = f"{match.group(1)} = {tables[table][match.group(1)]!r}{match.group(3) or ''}"
         out.append(line)
     text = "\n".join(out) + "\n"
-    return re.sub(r"(parameters = \{ sensor_misalignment = )[-+0-9.eE]+( \})", rf"\g<1>{misalignment!r}\g<2>", text)
+    # The y use's line only (the template's default line reads the same): the first such line after
+    # `prefix = "y_"`, within that [[use]] table.
+    return re.sub(r'(prefix = "y_"\n(?:(?!\[).*\n)*?parameters = \{ sensor_misalignment = )[-+0-9.eE]+( \})',
+                  rf"\g<1>{misalignment!r}\g<2>", text, count=1)
 
 
 if __name__ == "__main__":
