@@ -217,9 +217,12 @@ def test_quasi_static_1hz_loop_width(calibrated, drive, target, tol):
     start = n // 3
     width, fraction = loop_width(ctrl[start:-1, 0], x[start:])
     assert fraction == pytest.approx(target, abs=tol)
-    # Calibration (scripts/calibrate_hysteresis.py) hits the target to 4 digits; the 1-DOF dynamics add
-    # < 0.01 percentage points at 1 Hz.
-    assert fraction == pytest.approx(target, abs=1e-4)
+    # The calibration (scripts/calibrate_hysteresis.py, re-run by tests/test_derivation.py) fits the pure
+    # drive law; this is the compiled plugin on a 1-DOF axis, whose quasi-static loop must be the law's:
+    # the 1-DOF dynamics add < 0.01 percentage points at 1 Hz.
+    law = DriveLaw(config)
+    v_eff = np.array([law.advance(h, float(r)).effective_voltage for r in ctrl[:-1, 0]])
+    assert fraction == pytest.approx(loop_width(ctrl[start:-1, 0], v_eff[start:])[1], abs=1e-4)
     # Full-range span = the stack's nominal stroke 15 um (P-888.50, 200 N/um * 15 um = 3000 N = 30 N/V * 100 V).
     assert np.ptp(x[start:]) == pytest.approx(15e-6, rel=1e-3)
     assert states[-1, plugin_columns(model, "x_drive")][COL["n_current_limited"]] == 0
@@ -236,8 +239,6 @@ def test_stage_20hz_triangle_loop_widths(default_stage, calibrated):
                                        frequency_hz=20.0)
     assert voltage.fraction == pytest.approx(0.126, abs=0.02)
     assert charge.fraction == pytest.approx(0.016, abs=0.005)
-    assert voltage.law_fraction == pytest.approx(0.126, abs=1e-4)
-    assert charge.law_fraction == pytest.approx(0.016, abs=1e-4)
     assert 0 < voltage.fraction - voltage.law_fraction < 0.004
     assert 0 < charge.fraction - charge.law_fraction < 0.004
     # Travel: the full-range loop spans the model's 25 um (Fig. 9) with both drives (nominal gain kept).

@@ -140,17 +140,22 @@ def test_part_masses_are_split_exactly_over_loop_copies(weld_stage):
         assert total[part] == pytest.approx(mass, rel=1e-12)
 
 
-def test_first_in_plane_modes_at_2p73_khz(default_modes):
-    # Yong et al. 2009 Sec. IV: 2.73 kHz measured on both axes; issue 2 acceptance +-5 %.
-    for axis in ("x", "y"):
-        f = in_plane_stage_mode(default_modes, axis).frequency_hz
-        assert f == pytest.approx(2730.0, rel=0.05), axis
+def test_first_in_plane_mode_of_the_y_axis_at_2p73_khz(default_modes):
+    # Yong et al. 2009 Sec. IV: 2.73 kHz measured on both axes. The x mode is fitted (an input of
+    # scripts/derive_yong2009.py, re-run by tests/test_derivation.py); the y axis is a consequence (the
+    # same template turned by 90 degrees, with the other axis' parts in other places): +-3 %, issue 14's
+    # acceptance for the reference stage (measured 2682.7 Hz, -1.7 %).
+    f = in_plane_stage_mode(default_modes, "y").frequency_hz
+    assert f == pytest.approx(2730.0, rel=0.03)
 
 
-def test_lever_twist_mode_and_beam_hinge_drop(default_design, default_modes):
-    # Fig. 4: twist 6.28 kHz with circular hinges (+-10 %); leaves of l = 2R, same t lower it by 660 Hz
-    # (FEA); issue 2 accepts a drop of 300 to 1000 Hz.
-    circular = twist_mode(default_modes, "x_lever").frequency_hz
+def test_y_lever_twist_mode_and_beam_hinge_drop(default_design, default_modes):
+    # Fig. 4: twist 6.28 kHz with circular hinges; leaves of l = 2R, same t, lower it by about 660 Hz
+    # (ANSYS). Both are fitted on the x lever (scripts/derive_yong2009.py); the y lever's are consequences.
+    # +-10 %: the paper's own ANSYS first mode was 8 % off its measurement (2.5 vs 2.73 kHz), and Fig. 4's
+    # lever shape is not given; the drop within 300-1000 Hz (issue 2's band around 660 Hz).
+    # Measured: 6194.9 Hz (-1.4 %), drop 554 Hz.
+    circular = twist_mode(default_modes, "y_lever").frequency_hz
     assert circular == pytest.approx(6280.0, rel=0.10)
     data = design_to_dict(default_design)
     data["parameters"]["hinge_width"] = "t_hinge"  # a leaf is t wide across: the lever ends beyond it
@@ -158,7 +163,7 @@ def test_lever_twist_mode_and_beam_hinge_drop(default_design, default_modes):
         if f["name"] in ("pivot", "input_hinge", "output_hinge"):
             f.update({"kind": "leaf", "length": f"2 * {f.pop('radius')}"})
     beam_stage = build_stage(design_from_dict(data))
-    beam = twist_mode(compute_modes(beam_stage.model, beam_stage.linear, 20), "x_lever").frequency_hz
+    beam = twist_mode(compute_modes(beam_stage.model, beam_stage.linear, 20), "y_lever").frequency_hz
     assert 300.0 <= circular - beam <= 1000.0
 
 

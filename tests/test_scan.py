@@ -18,6 +18,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
+from stagesim.bundled import default_design_path
+from stagesim.design import load_design
 from stagesim.drive.assembly import build_driven_model
 from stagesim.exceptions import InputError
 from stagesim.scan.feedforward import Feedforward, invert_triangle, paper_harmonic_count, sampled_plant
@@ -33,6 +35,8 @@ PAPER_RMS_NM = {
 }
 # Sec. V: "the first 54 harmonics ... 27 ... 18 ... 13" at 100 / 200 / 300 / 400 Hz (band 0 - 5.4 kHz).
 PAPER_HARMONICS = {100.0: 54, 200.0: 27, 300.0: 18, 400.0: 13}
+# The reference stage's sensor noise RMS [m] (models/yong2009.toml, [sensor] noise_rms; docs/model.md section 6).
+NOISE_RMS_M = load_design(default_design_path()).sensor.noise_rms
 
 
 @pytest.fixture(scope="session")
@@ -311,6 +315,10 @@ def test_refined_irc_feedforward_meets_the_paper(refined_scans, irc_ff_scans, f)
     assert m.rms_error_m < ff.trial_rms_error_m[1] < ff.trial_rms_error_m[0]
     assert m.rms_error_m <= 2 * PAPER_RMS_NM["irc+ff"][f] * 1e-9
     assert m.rms_error_percent < 2.0
+    # The band's lower edge: the error is measured through the sensor (noise and ADC included,
+    # stagesim.scan.metrics), so it cannot fall below the sensor noise RMS by much; below half of it the
+    # noise would be missing from the measurement.
+    assert m.rms_error_m >= 0.5 * NOISE_RMS_M
     assert not m.saturated and not r.mujoco_warnings
     assert r.harmonics_used == PAPER_HARMONICS[f]
 
@@ -322,7 +330,7 @@ def test_refined_scan_of_the_y_axis(default_stage, plant, irc):
     m = scan_metrics(r)
     assert r.feedforward["y"].trials == 1 and "x" not in r.feedforward
     assert m.rms_error_m < 0.2 * r.feedforward["y"].trial_rms_error_m[0]
-    assert m.rms_error_m <= 2 * PAPER_RMS_NM["irc+ff"][400.0] * 1e-9
+    assert 0.5 * NOISE_RMS_M <= m.rms_error_m <= 2 * PAPER_RMS_NM["irc+ff"][400.0] * 1e-9
 
 
 @pytest.mark.slow
@@ -332,7 +340,7 @@ def test_refined_open_loop_feedforward(default_stage, plant):
     r = refined_scan(default_stage, ScanSettings(frequency_hz=100.0, controller="open-loop+ff", periods=3), 2,
                      plant=plant)
     hist = r.feedforward["x"].trial_rms_error_m
-    assert scan_metrics(r).rms_error_m < 0.1 * hist[0]
+    assert 0.5 * NOISE_RMS_M <= scan_metrics(r).rms_error_m < 0.1 * hist[0]
     assert r.feedforward["x"].trial_saturated == (False, False)
 
 

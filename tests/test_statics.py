@@ -6,16 +6,16 @@ import pytest
 from stagesim.statics import flexure_stresses
 
 
-@pytest.mark.parametrize("axis", ["x", "y"])
-def test_travel_at_100_v(default_statics, axis):
-    # Fig. 9: 25 um measured over a 100 V triangle; acceptance +-10 % (fitted, docs/model.md).
-    assert default_statics.axes[axis].travel == pytest.approx(25e-6, rel=0.10)
+def test_travel_at_100_v_of_the_y_axis(default_statics):
+    # Fig. 9: 25 um measured over a 100 V triangle. Fitted on x (scripts/derive_yong2009.py, re-run by
+    # tests/test_derivation.py); y is a consequence: +-5 %, issue 14's acceptance (measured 24.93 um).
+    assert default_statics.axes["y"].travel == pytest.approx(25e-6, rel=0.05)
 
 
-@pytest.mark.parametrize("axis", ["x", "y"])
-def test_structure_stiffness_ratio(default_statics, axis):
-    # Sec. II-B: k_s chosen about 20 % of k_piezo; acceptance 0.15 to 0.25.
-    assert 0.15 <= default_statics.axes[axis].structure_stiffness_ratio <= 0.25
+def test_structure_stiffness_ratio_of_the_y_axis(default_statics):
+    # Sec. II-B: k_s chosen about 20 % of k_piezo; fitted on x, y a consequence: 0.2 +- 0.03 (issue 14's
+    # acceptance; measured 0.196).
+    assert default_statics.axes["y"].structure_stiffness_ratio == pytest.approx(0.20, abs=0.03)
 
 
 @pytest.mark.parametrize("axis", ["x", "y"])

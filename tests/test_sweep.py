@@ -94,14 +94,15 @@ def test_plant_from_mjcf_equals_plant_from_toml(default_stage, plant):
 
 def test_model_sweep_meets_the_paper(model_result):
     s = model_result.summary
+    # 2.73 kHz (Sec. IV): the x platform mode is fitted (scripts/derive_yong2009.py), the y resonance is a
+    # consequence: +-3 % (issue 14's acceptance; measured 2681.6 Hz).
+    assert s.axes["y"].resonance_hz == pytest.approx(2730.0, rel=0.03)
     for axis in "xy":
-        # 2.73 kHz (Sec. IV) +-5 %.
-        assert s.axes[axis].resonance_hz == pytest.approx(2730.0, rel=0.05)
         # Dynamic range 39 dB (Sec. IV); acceptance 35-45 dB.
         assert 35.0 <= s.axes[axis].peak_db <= 45.0
         assert abs(s.axes[axis].dc_gain_db) <= 1.0
-    # Fig. 7: G_yx -35 dB, G_xy -40 dB at low frequency; acceptance within 5 dB. Channel "y:x" is G_yx.
-    assert s.cross_coupling_db["y:x"] == pytest.approx(-35.0, abs=5.0)
+    # Fig. 7: G_xy -40 dB at low frequency, a consequence of the geometry (G_yx -35 dB is calibrated by the
+    # y sensor's angle, scripts/derive_yong2009.py): within 5 dB (measured -36.4 dB). Channel "x:y" is G_xy.
     assert s.cross_coupling_db["x:y"] == pytest.approx(-40.0, abs=5.0)
 
 
