@@ -4,7 +4,7 @@
 
 What it computes
 ----------------
-Seven lever layouts of the reference stage, each built from ``models/yong2009.toml`` by editing its design
+Nine lever layouts of the reference stage, each built from ``models/yong2009.toml`` by editing its design
 data (:data:`LAYOUTS`; the dimensions stay the committed ones unless a layout says otherwise), with the
 elastic-part model's settings (``leaf_model = "timoshenko_3d"``, ``flexure_mass = "ends"``), once with
 rigid and once with elastic parts (``simulation.parts``). For each: the first in-plane modes of both axes
@@ -29,6 +29,8 @@ Layouts (axis frame: u along the drive, v across; the lever lies along v)
                    mid-plane (the plate is then symmetric about its mid-plane, so out-of-plane modes do not
                    reach the in-plane sensors).
 ``front_tab_long_mid``  ``front_tab_long`` with the sensors of ``front_tab_mid``.
+``front_tab_long_mid_y3``, ``_y6``  ``front_tab_long_mid`` with the y axis' leaves 3 % / 6 % thicker (the two
+                   axes detuned: does a split of the near-degenerate modes remove the coupling?).
 ``slotted``        all three hinge centres on the lever's centre line: the stack and the drive bar's stem
                    reach into slots at the lever's ends, the pivot's frame island sits in a window.
 
@@ -137,6 +139,25 @@ def front_tab_long_mid(d: dict) -> dict:
     return _midplane_sensors(front_tab_long(d))
 
 
+def _y_beams_scaled(d: dict, scale: float) -> dict:
+    """The y axis' inner-section and guide-support leaves `scale` times thicker (the axes detuned)."""
+    t = _template(d)
+    t.setdefault("parameters", {})["beam_scale"] = 1.0
+    for f in t["flexures"]:
+        if f["kind"] == "leaf_pair":
+            f["thickness"] = f"({f['thickness']}) * beam_scale"
+    next(u for u in d["use"] if u["prefix"] == "y_").setdefault("parameters", {})["beam_scale"] = scale
+    return d
+
+
+def front_tab_long_mid_y3(d: dict) -> dict:
+    return _y_beams_scaled(front_tab_long_mid(d), 1.03)
+
+
+def front_tab_long_mid_y6(d: dict) -> dict:
+    return _y_beams_scaled(front_tab_long_mid(d), 1.06)
+
+
 def slotted(d: dict) -> dict:
     """Hinge centres on the lever's centre line, in slots (stack, drive stem) and a window (pivot island)."""
     p, t = d["parameters"], _template(d)
@@ -167,7 +188,7 @@ def slotted(d: dict) -> dict:
 
 
 LAYOUTS = {f.__name__: f for f in (committed, front, front_tab, front_tab_long, front_tab_mid, front_tab_long_mid,
-                                    slotted)}
+                                    front_tab_long_mid_y3, front_tab_long_mid_y6, slotted)}
 
 
 def study(name: str, parts: str) -> dict:
