@@ -56,7 +56,7 @@ from stagesim.statics import compute_statics
 from stagesim.sweep import model_sweep, noise_sweep
 
 __all__ = ["PaperMapping", "Row", "Acceptance", "Section", "Reproduction", "paper_mapping", "reproduce",
-           "write_report", "scan_voltage_report", "SECTIONS", "PROVENANCE", "LEGEND"]
+           "write_report", "scan_voltage_report", "loop_voltage_report", "SECTIONS", "PROVENANCE", "LEGEND"]
 
 #: How a row's simulated number came to be (the report's legend, :data:`LEGEND`, explains each word).
 PROVENANCE = ("fitted", "calibrated", "predicted", "paper method", "extension")
@@ -546,7 +546,43 @@ def _hysteresis(stage, ctx) -> Section:
     ]
     fig = "fig08_hysteresis.png"
     save_figure(hysteresis_figure([(l.r, l.displacement, f"{d} drive") for d, l in loops.items()]), ctx["out"] / fig)
-    return Section("hysteresis", "Hysteresis, voltage vs charge drive (Sec. III, Fig. 8)", tuple(rows), (fig,))
+    data, text = loop_voltage_report(loops, stage.stack_spec(p.x))
+    return Section("hysteresis", "Hysteresis, voltage vs charge drive (Sec. III, Fig. 8)", tuple(rows), (fig,),
+                   data, text)
+
+
+def loop_voltage_report(loops: dict, stack) -> tuple[dict, str]:
+    """The stack voltage of each hysteresis loop, and a warning when it left the amplifier's range.
+
+    Parameters
+    ----------
+    loops : dict of str -> HysteresisLoop
+        By drive (``voltage``, ``charge``); each has the stack voltage of every step [V].
+    stack : PiezoStack
+        The driven stack: its ``voltage_min``, ``voltage_max`` [V].
+
+    Returns
+    -------
+    data : dict
+        ``stack_voltage_min_v``, ``stack_voltage_max_v`` per drive [V], ``stack_voltage_limits_v``,
+        ``voltage_out_of_range_drives``.
+    text : str
+        One paragraph for the report.
+    """
+    lo = {d: float(np.min(l.voltage)) for d, l in loops.items()}
+    hi = {d: float(np.max(l.voltage)) for d, l in loops.items()}
+    limits = (float(stack.voltage_min), float(stack.voltage_max))
+    tol = 1e-9 * (limits[1] - limits[0])
+    bad = [d for d in loops if lo[d] < limits[0] - tol or hi[d] > limits[1] + tol]
+    data = {"stack_voltage_min_v": lo, "stack_voltage_max_v": hi, "stack_voltage_limits_v": list(limits),
+            "voltage_out_of_range_drives": bad}
+    text = ("Stack voltage over the loops: " + "; ".join(f"{d} drive {lo[d]:.2f} to {hi[d]:.2f} V" for d in loops)
+            + f" (amplifier range {limits[0]:g} to {limits[1]:g} V).")
+    if bad:
+        text += (f" **Warning**: the stack voltage left the amplifier's range under {' and '.join(bad)} drive: the "
+                 "charge drive's rails bound the charge, not the voltage, which follows the charge through the "
+                 "dielectric hysteresis (docs/drive.md, Remanence); reported, not clipped.")
+    return data, text
 
 
 #: Measured trials of the refined IRC + feedforward rows (:mod:`stagesim.scan.iterative`): the correction

@@ -187,6 +187,26 @@ def test_scans_report_the_stack_voltage_and_warn_outside_its_range(default_stage
     assert data["voltage_out_of_range"] is False and "Warning" not in text
 
 
+def test_hysteresis_section_reports_the_stack_voltage_of_its_loops(default_stage):
+    """The hysteresis section's 20 Hz full-range loops (Fig. 8): under voltage drive the stack voltage spans
+    exactly the amplifier's rails; under charge drive the rails bound the charge, and the voltage, which
+    follows it through the dielectric hysteresis, goes below 0 V after the falling branch (docs/drive.md,
+    Remanence; about -6 V here). The report states both ranges and warns for the charge drive only."""
+    from stagesim.drive.loop import hysteresis_loop
+    from stagesim.reproduce import loop_voltage_report
+
+    loops = {d: hysteresis_loop(default_stage, d, 20.0, "x") for d in ("voltage", "charge")}
+    stack = default_stage.stack_spec("x")
+    data, text = loop_voltage_report(loops, stack)
+    assert data["stack_voltage_limits_v"] == [stack.voltage_min, stack.voltage_max]
+    assert data["stack_voltage_min_v"]["voltage"] == pytest.approx(stack.voltage_min, abs=1e-9)
+    assert data["stack_voltage_max_v"]["voltage"] == pytest.approx(stack.voltage_max, abs=1e-9)
+    assert data["stack_voltage_min_v"]["charge"] < stack.voltage_min - 1.0
+    assert data["voltage_out_of_range_drives"] == ["charge"]
+    assert "charge drive" in text.split("**Warning**")[1] and "voltage drive" not in text.split("**Warning**")[1]
+    assert f"charge drive {data['stack_voltage_min_v']['charge']:.2f} to" in text
+
+
 def test_reproduce_bad_section_exits_2(tmp_path, capsys):
     code = main(["reproduce", str(DEFAULT_TOML), "--out", str(tmp_path), "--only", "nonsense"])
     assert code == 2
