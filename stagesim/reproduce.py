@@ -49,7 +49,7 @@ from stagesim.plant import stage_plant
 from stagesim.plots import bode_grid, hysteresis_figure, irc_design_figure, save_figure
 from stagesim.recording import SIM_TIME, log_frf, log_modes, log_scan, log_sweep, scan_log_from_result
 from stagesim.scan.iterative import refined_scan
-from stagesim.scan.metrics import scan_metrics
+from stagesim.scan.metrics import scan_metrics, voltage_out_of_range
 from stagesim.scan.plot import scan_figure
 from stagesim.scan.rollout import ScanSettings
 from stagesim.statics import compute_statics
@@ -572,8 +572,7 @@ def loop_voltage_report(loops: dict, stack) -> tuple[dict, str]:
     lo = {d: float(np.min(l.voltage)) for d, l in loops.items()}
     hi = {d: float(np.max(l.voltage)) for d, l in loops.items()}
     limits = (float(stack.voltage_min), float(stack.voltage_max))
-    tol = 1e-9 * (limits[1] - limits[0])
-    bad = [d for d in loops if lo[d] < limits[0] - tol or hi[d] > limits[1] + tol]
+    bad = voltage_out_of_range({d: (lo[d], hi[d]) for d in loops}, {d: limits for d in loops})
     data = {"stack_voltage_min_v": lo, "stack_voltage_max_v": hi, "stack_voltage_limits_v": list(limits),
             "voltage_out_of_range_drives": bad}
     text = ("Stack voltage over the loops: " + "; ".join(f"{d} drive {lo[d]:.2f} to {hi[d]:.2f} V" for d in loops)
