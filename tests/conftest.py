@@ -1,6 +1,8 @@
 """Shared fixtures: the bundled default stage, built once per test session."""
 
+import importlib
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -10,6 +12,14 @@ ROOT = Path(__file__).resolve().parents[1]
 # by git), not in the user's cache, so that a clean clone computes them once and later runs reuse them.
 os.environ.setdefault("STAGESIM_CACHE", str(ROOT / ".cache" / "stagesim"))
 DEFAULT_TOML = ROOT / "models" / "yong2009.toml"
+
+
+def scripts_module(name: str):
+    """A module of scripts/ (they import each other by bare name, as when run from there)."""
+    scripts = str(ROOT / "scripts")
+    if scripts not in sys.path:
+        sys.path.insert(0, scripts)
+    return importlib.import_module(name)
 DEFAULT_XML = ROOT / "models" / "yong2009.xml"
 
 

@@ -6,33 +6,18 @@ rounds them to 1 um, and calibrates the damping (Eq. 2), the y sensor's angle (F
 and the stack hysteresis (Fig. 8, rounded to 4 significant digits). Re-running it must give the committed
 file back character for character: the file is the derivation's output, not a hand-tuned copy of it."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
 from stagesim.design import load_design
 
-ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ROOT / "scripts"
-DESIGN = ROOT / "models" / "yong2009.toml"
-
-
-def _script(name: str):
-    if str(SCRIPTS) not in sys.path:
-        sys.path.insert(0, str(SCRIPTS))  # derive_yong2009 imports calibrate_hysteresis beside it
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from conftest import DEFAULT_TOML as DESIGN, scripts_module
 
 
 def test_hysteresis_calibration_reproduces_the_committed_weights():
     """calibrate_hysteresis with the design's own amplifier and stack gives the committed play weights.
     Exact equality: both are the calibration rounded to its DIGITS significant digits (the rounding the
     file records), so any change of the drive law, the targets or the stack data shows here."""
-    calibrate = _script("calibrate_hysteresis")
+    calibrate = scripts_module("calibrate_hysteresis")
     design = load_design(DESIGN)
     got = calibrate.calibrate(design.charge_amplifier, design.piezo, plays=design.piezo.hysteresis.plays)
     h = design.piezo.hysteresis
@@ -44,7 +29,7 @@ def test_derivation_reproduces_the_committed_design_file():
     """The full derivation (about a minute): fit, rounding and calibrations write back exactly the committed
     text. A changed flexure formula, mass model, mode labeller or target would move a fitted dimension by
     more than the 1 um rounding or a calibrated number by more than its printed digits, and fail here."""
-    derive = _script("derive_yong2009")
+    derive = scripts_module("derive_yong2009")
     data, misalignment, report = derive.derive()
     text = DESIGN.read_text()
     new = derive.written_text(data, misalignment, text)

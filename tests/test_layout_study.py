@@ -4,25 +4,14 @@ reference stage"): the claims the docs make from it, re-measured on the real mod
 Each threshold sits between the documented value and the opposite claim, with the margin stated; the
 numbers are predictions of the lumped model for layouts that are not fitted to the paper."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _study():
-    spec = importlib.util.spec_from_file_location("layout_study_yong2009",
-                                                  ROOT / "scripts" / "layout_study_yong2009.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from conftest import scripts_module
 
 
 @pytest.fixture(scope="module")
 def study():
-    return _study()
+    return scripts_module("layout_study_yong2009")
 
 
 def test_committed_layout_couples_at_resonance(study):

@@ -1,11 +1,9 @@
 """`stagesim reproduce`: report and JSON from the same rows, and the provenance of every row (fast sections
 only; the full chain runs in `make demo`)."""
 
-import importlib
 import json
 import re
 import shutil
-import sys
 import tomllib
 
 import pytest
@@ -13,7 +11,7 @@ import pytest
 from stagesim.cli import main
 from stagesim.reproduce import COUNTED, PROVENANCE, Row
 
-from conftest import DEFAULT_TOML, ROOT
+from conftest import DEFAULT_TOML, ROOT, scripts_module
 
 #: The sections cheap enough to run here (about 10 s together): modes and statics, and the two 20 Hz
 #: hysteresis loops. They hold the fitted rows (the derivation's targets) and calibrated ones (Fig. 8).
@@ -32,14 +30,6 @@ def _run(design, out, sections=CHEAP) -> tuple[dict, str]:
 def cheap_report(tmp_path_factory):
     """results.json and report.md of the cheap sections on the default stage, computed once."""
     return _run(DEFAULT_TOML, tmp_path_factory.mktemp("reproduce"))
-
-
-def _scripts_module(name: str):
-    """A module of scripts/ (they import each other by bare name, as when run from there)."""
-    scripts = str(ROOT / "scripts")
-    if scripts not in sys.path:
-        sys.path.insert(0, scripts)
-    return importlib.import_module(name)
 
 
 def test_every_row_has_a_provenance_and_the_report_says_the_same(cheap_report):
@@ -74,8 +64,8 @@ def test_fitted_rows_are_the_derivations_targets(cheap_report):
     the `calibrated` rows of these sections are the Fig. 8 loop widths of scripts/calibrate_hysteresis.py.
     Why: a prediction labelled fitted would hide a test of the model, and a fit labelled predicted would
     count a reproduction by construction as one."""
-    derive = _scripts_module("derive_yong2009")
-    calibrate = _scripts_module("calibrate_hysteresis")
+    derive = scripts_module("derive_yong2009")
+    calibrate = scripts_module("calibrate_hysteresis")
     data, _ = cheap_report
     rows = {r["key"]: r for sec in data["sections"].values() for r in sec["rows"]}
     # The derivation's target names (evaluated on the paper's x axis and x lever) -> the report's rows.
