@@ -11,7 +11,7 @@ import pytest
 from stagesim.cli import main
 from stagesim.reproduce import COUNTED, PROVENANCE, Row
 
-from conftest import DEFAULT_TOML, ROOT, scripts_module
+from conftest import DEFAULT_TOML, scripts_module
 
 #: The sections cheap enough to run here (about 10 s together): modes and statics, and the two 20 Hz
 #: hysteresis loops. They hold the fitted rows (the derivation's targets) and calibrated ones (Fig. 8).
