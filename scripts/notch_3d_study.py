@@ -111,6 +111,8 @@ PART_SIZE_R = 0.5
 BLOCK_R = 3.0
 BLOCK_WIDTHS_W = (1.0, 2.0)
 END_R = 1.0
+#: Blocks of the per-end root-face fit (fit_root_face), in (t + 2R): the width with the full (t/R, b/2R) cross.
+ROOT_FACE_WIDTH_W = 2.0
 JSON_PATH = ROOT / "scripts" / "notch_3d_study.json"
 
 
@@ -423,6 +425,73 @@ def fit_root_zones(data: dict) -> dict:
     return out
 
 
+def root_face_compliance(s: dict, rigid: dict) -> np.ndarray:
+    """Per-end root compliance D (6,) at the notch's end face, from one same-material point [m/N, rad/(N m)].
+
+    The chain's excess over its rigid-interface parts, dC = C_chain - C_root_block - C_tip_block - C_notch
+    (rigid-block FE), all 6x6 at the notch centre, is split into two equal end compliances, each diagonal
+    in the notch frame and located at its end face x = +-R:
+
+        dC = sum_(s = +-1) P(d_s) diag(D) P(d_s)^T,   d_s = (-s R, 0, 0)  (centre minus face),
+
+    with P(d) the rigid-motion transport of :func:`stagesim.flexures.root.transport`; D by least squares
+    over the 36 entries (the residual, below 1e-3 of max |dC| at every point, says the form holds).
+    """
+    from stagesim.flexures.root import transport
+
+    R = rigid["R_m"]
+    dC = np.asarray(s["C_full"]) - np.asarray(s["C_root_block"]) - np.asarray(s["C_tip_block"]) - np.asarray(rigid["C_fe"])
+    dC = 0.5 * (dC + dC.T)
+    basis = []
+    for i in range(6):
+        E = np.zeros((6, 6))
+        E[i, i] = 1.0
+        basis.append(sum(transport((-sgn * R, 0.0, 0.0)) @ E @ transport((-sgn * R, 0.0, 0.0)).T for sgn in (1.0, -1.0)))
+    A = np.array([B.ravel() for B in basis]).T
+    D, *_ = np.linalg.lstsq(A, dC.ravel(), rcond=None)
+    return D
+
+
+def fit_root_face(data: dict, width_w: float = ROOT_FACE_WIDTH_W) -> dict:
+    """Power-law fit of the per-end root compliance over the closed-form notch compliance, per DOF.
+
+    ratio_i = D_i / C_closed,i = a_i (t/R)^p_i (b/2R)^q_i, least squares in log ratio over the same-material
+    points of blocks `width_w` (t + 2R) wide and 3R long (base mesh), C_closed from ``notch_stiffness``
+    (``paros_weisbord``); y is not fitted (its D is small and negative at every point: reported, and the
+    model takes 0, :mod:`stagesim.flexures.root`). Also: the largest fit error, and the change of D with
+    4 (t + 2R) wide blocks at the points run with both widths.
+    """
+    rigid = {(round(r["t_over_R"], 4), round(r["b_over_2R"], 4)): r for r in data.get("rows", [])
+             if r["kind"] == "rigid_blocks" and r.get("refine", 1.0) == 1.0}
+    per = {}
+    for s in data.get("same_material", []):
+        key = (round(s["t_over_R"], 4), round(s["b_over_2R"], 4))
+        if s.get("refine", 1.0) != 1.0 or s["block_over_R"] != BLOCK_R or key not in rigid:
+            continue
+        rg = rigid[key]
+        closed = np.array([rg["k_closed"][d] for d in DOFS])
+        per.setdefault(s["width_over_w"], {})[key] = root_face_compliance(s, rg) * closed
+    pts = per.get(width_w, {})
+    if len(pts) < 4:
+        return {}
+    keys = sorted(pts)
+    X = np.array([[1.0, np.log(k[0]), np.log(k[1])] for k in keys])
+    out = {"width_over_w": width_w, "block_over_R": BLOCK_R, "points": [list(k) for k in keys],
+           "ratio": {d: [float(pts[k][i]) for k in keys] for i, d in enumerate(DOFS)}, "fit": {}}
+    wide = per.get(2.0 * width_w, {})
+    for i, d in enumerate(DOFS):
+        if d == "y":
+            continue
+        y = np.array([pts[k][i] for k in keys])
+        c, *_ = np.linalg.lstsq(X, np.log(y), rcond=None)
+        err = np.exp(X @ c) / y - 1.0
+        both = [k for k in keys if k in wide]
+        out["fit"][d] = {"a": float(np.exp(c[0])), "p": float(c[1]), "q": float(c[2]),
+                         "max_abs_err_rel": float(np.abs(err).max()),
+                         "wider_blocks_change": [float(wide[k][i] / pts[k][i] - 1.0) for k in both]}
+    return out
+
+
 # ------------------------------------------------------------------------------------------ storage / CLI
 
 
@@ -453,6 +522,7 @@ def save_result(entry: dict, section: str, path: Path = JSON_PATH) -> None:
         items.sort(key=lambda e: (e["t_over_R"], e["b_over_2R"]))
     data["fit"] = fits(data.get("rows", []))
     data["fit_root_zone"] = fit_root_zones(data)
+    data["fit_root_face"] = fit_root_face(data)
     path.write_text(json.dumps(data, indent=1))
 
 
@@ -521,6 +591,15 @@ def summary(data: dict) -> str:
         a, c = fr["z_const"], fr["z_depth"]
         lines.append(f"  z (R^2 dI_ry in int x^2/h): dI_s = {a['dI_s']:.3f}: max err {a['max_abs_err_rel']:.2%}; "
                      f"dI_s = {c['c_s']:.3f} + {c['d_s']:.3f} (R/b)^2: max err {c['max_abs_err_rel']:.2%}")
+    rf = data.get("fit_root_face") or {}
+    if rf:
+        lines.append(f"root face (per end, at the end face; blocks {rf['width_over_w']:g} (t + 2R) wide, "
+                     f"{rf['block_over_R']:g} R long): D_i / C_closed,i = a (t/R)^p (b/2R)^q")
+        for d, f in rf["fit"].items():
+            lines.append(f"  {d:>2}: a = {f['a']:.4f}, p = {f['p']:.3f}, q = {f['q']:.3f}; max err "
+                         f"{f['max_abs_err_rel']:.1%}; blocks twice as wide: "
+                         + ", ".join(f"{v:+.1%}" for v in f["wider_blocks_change"]))
+        lines.append("   y: D_y / C_closed,y = " + ", ".join(f"{v:+.3f}" for v in rf["ratio"]["y"]) + " (not fitted)")
     return "\n".join(lines)
 
 
@@ -550,6 +629,7 @@ def main(argv: list[str] | None = None) -> int:
         data = load_results(path)
         data["fit"] = fits(data.get("rows", []))
         data["fit_root_zone"] = fit_root_zones(data)
+        data["fit_root_face"] = fit_root_face(data)
         path.write_text(json.dumps(data, indent=1))
         print(summary(data))
         return 0

@@ -24,6 +24,11 @@ and the mechanism's stiffness is K = S^T H S with S = [I; R], H the Hessian of U
 exact in statics and gives the flexures' deformation (stresses) through R. Without elastic parts K is
 the sum of the flexures' stiffnesses between rigid bodies: the same linear model as joint springs on a
 spanning tree with loop elements (:mod:`stagesim.mjcf`).
+
+A notch joined to an elastic part has that part's root zone in series at the end on it
+(:mod:`stagesim.flexures.root`): K_f = (diag(1/k) + sum_ends P(c - p_e) diag(D) P(c - p_e)^T)^-1 at its
+centre c, p_e the end face's centre, so e_f is then the notch's end-to-end deformation, and the stress
+map gives the notch's own part of it, C_f K_f e_f (the same wrench through notch and root).
 """
 
 from __future__ import annotations
@@ -32,20 +37,36 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stagesim.flexures.root import notch_root_compliance, series_root_stiffness
+from stagesim.flexures.root import transport as shift  # P(d), the rigid-motion transport
 from stagesim.layout import FRAME, Flexure, Layout
 
-__all__ = ["MechanismStiffness", "mechanism_stiffness", "world_stiffness", "shift"]
+__all__ = ["MechanismStiffness", "mechanism_stiffness", "world_stiffness", "shift", "root_ends", "notch_with_roots"]
 
 
-def _skew(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _to_world(flex: Flexure, K: np.ndarray) -> np.ndarray:
+    F = np.asarray(flex.axes, dtype=float)  # rows: flexure axes in world coordinates
+    T = np.zeros((6, 6))
+    T[:3, :3] = F
+    T[3:, 3:] = F
+    return T.T @ K @ T
 
 
-def shift(d) -> np.ndarray:
-    """(6, 6) P(d): the motion (u, theta) at o + d of a rigid motion given at o (small rotations)."""
-    P = np.eye(6)
-    P[:3, 3:] = -_skew(np.asarray(d, dtype=float))
-    return P
+def root_ends(flex: Flexure, elastic) -> tuple[bool, bool]:
+    """(parent, child): which ends of a notch carry a root zone (they join an elastic part,
+    :mod:`stagesim.flexures.root`); leaves: none (their faces' distributing coupling holds it,
+    :mod:`stagesim.elastic`)."""
+    if flex.kind != "circular":
+        return (False, False)
+    return (flex.parent in elastic, flex.child in elastic)
+
+
+def notch_with_roots(flex: Flexure, design, ends: tuple[bool, bool]) -> np.ndarray:
+    """(6, 6) stiffness of a notch at its centre in world axes with the root compliance of each flagged
+    end in series (:func:`stagesim.flexures.root.series_root_stiffness`) [N/m, N/rad, N m/rad]."""
+    mat = design.material.resolve()
+    D = notch_root_compliance(mat.youngs_modulus, mat.poisson_ratio, flex.depth, flex.radius, flex.thickness)
+    return _to_world(flex, series_root_stiffness(flex.stiffness.as_array(), 0.5 * flex.span, D, ends))
 
 
 def world_stiffness(flex: Flexure, stiffness=None) -> np.ndarray:
@@ -126,6 +147,16 @@ def mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechani
     for flex in layout.flexures:
         links = flex.links()
         force = np.zeros((6, nz))  # sum_i P_i^T K_i e_i
+        ends = root_ends(flex, elastic)
+        if any(ends):
+            # A notch on an elastic part: its root zones in series; the map gives the notch's own
+            # deformation (the flexure equations' stresses), C_f K e of the end-to-end motion e.
+            (name, point, _), = links
+            B = side(flex.child, name, point) - side(flex.parent, name, point)
+            Kw = notch_with_roots(flex, layout.design, ends)
+            H += B.T @ Kw @ B
+            maps[flex.name] = np.linalg.solve(world_stiffness(flex), Kw @ B)
+            continue
         for name, point, k in links:
             B = side(flex.child, name, point) - side(flex.parent, name, point)
             Kw = world_stiffness(flex, k)

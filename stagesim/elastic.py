@@ -8,12 +8,14 @@ points, the stiffness a continuum FEA of the part itself gives:
 1. **Nodes.** Every flexure joined to the part is a node at the flexure's compliance centre (each leaf
    of a leaf pair its own node, at the leaf's centre: the part's compliance between the two leaves'
    roots is what lets a pair's differential axial stiffness, its resistance to rotation, fall). The
-   flexure's forces and moments reach the part as beam-theory tractions on the face where it joins
-   it (Saint-Venant), and the node's motion is the least-squares rigid fit of that face's motion (a
-   *distributing* coupling: the face may warp). So the part's material behind the face, the *root
-   zone*, and the face's own warping add their compliance to the flexure formulas, which assume a
-   rigid clamp there. A part with fewer than two flexures has nothing to deform between and stays
-   rigid; so does a part without plate material or with an explicit mass (a lumped body), and a part
+   flexure's forces and moments reach the part on the face where it joins it. A leaf's face follows
+   its node's motion in the least-squares sense (a *distributing* coupling: the face may warp), which
+   puts the part's material behind the face, the root zone, and the face's warping in series with the
+   leaf formulas. A notch's face is tied rigidly to its node (the notch formulas' own assumption), and
+   the notch's root zone on the part, which the rigid face leaves out, is a series compliance of the
+   notch (:mod:`stagesim.flexures.root`, from a 3-D FE decomposition; a distributing face does not hold
+   it for a short, deep notch: measured, docs/model.md section 8). A part with fewer than two flexures
+   has nothing to deform between and stays rigid; so does a part without plate material or with an explicit mass (a lumped body), and a part
    a stack drives directly (its stack is a slide joint on it: give the stack a pad part and a hinge to
    the part, as real stages have).
 2. **Stiffness.** The part is meshed in 3-D with stubs of its flexures and condensed onto the nodes
@@ -56,8 +58,10 @@ __all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elas
 #: lever's condensed stiffness is within 0.5 % of the default 3-D mesh's, 3 across, 3 mm, 4 layers, at a
 #: third of the cost).
 PART_MESH = MeshSettings(elements_across=2, part_size=4e-3, layers=3)
-#: How a flexure's end face follows its node (module notes; :func:`stagesim.fea.condense.condensed_part_stiffness`).
-COUPLING = "distributing"
+#: How a flexure's end face follows its node, by flexure kind (module notes;
+#: :func:`stagesim.fea.condense.condensed_part_stiffness`): a notch's face is rigid and its root zone is a
+#: series compliance (:mod:`stagesim.flexures.root`); a leaf's face distributes.
+COUPLING = {"circular": "rigid", "beam": "distributing", "beam_pair": "distributing"}
 
 
 def cache_folder() -> Path:
@@ -139,20 +143,20 @@ def is_elastic(layout: Layout, part) -> bool:
     return len(part_nodes(layout, part.name)) >= 2
 
 
-def _condensed(part: str, nodes, profile, cache_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _condensed(part: str, nodes, profile, cache_dir, kinds: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     settings = FeaSettings(analysis="3d", mesh=PART_MESH)
     attachments = {n.name: n.point for n in nodes}
+    coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
     regions = [r for r in profile.regions if (r.role == "part" and r.owner == part) or
                (r.role == "flexure" and r.owner in attachments)]
     key = cache_key("part-condensed", tuple(regions), profile.material, profile.thickness, settings,
-                    tuple(attachments.items()), COUPLING)
+                    tuple(attachments.items()), tuple(coupling.items()))
     cached = load_entry(cache_dir, "part-condensed", key)
     if cached is not None:
         return cached
     # Only what is meshed needs the plate checks; a cached entry was checked when it was computed.
     check_profile(profile)
-    result = condensed_part_stiffness(profile, part, attachments, settings,
-                                      coupling={name: COUPLING for name in attachments})
+    result = condensed_part_stiffness(profile, part, attachments, settings, coupling=coupling)
     entry = (result.K, result.mean_motion, result.centre)
     store_entry(cache_dir, "part-condensed", key, entry)
     return entry
@@ -169,9 +173,10 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
         return {}
     profile = plate_profile(layout, check=False)
     cache_dir = cache_folder() if cache_dir is None else cache_dir
+    kinds = {f.name: f.kind for f in layout.flexures}
     out = {}
     for part in candidates:
         nodes = part_nodes(layout, part.name)
-        K, A, centre = _condensed(part.name, nodes, profile, cache_dir)
+        K, A, centre = _condensed(part.name, nodes, profile, cache_dir, kinds)
         out[part.name] = ElasticPart(part.name, nodes, K, A, tuple(float(v) for v in centre))
     return out

@@ -27,8 +27,8 @@ def test_committed_layout_couples_at_resonance(study):
 def test_colinear_hinges_decouple_with_rigid_levers_not_with_elastic_ones(study):
     """front_tab_mid: with rigid parts the coupling stays below -30 dB from 10 Hz to 1.2 f_x (documented
     -32.4 dB; 2.4 dB margin) and below -45 dB at low frequency (-48.7 dB); with elastic parts the
-    coupling at resonance is above -30 dB (documented -25.7 dB; 4.3 dB margin) and the static coupling
-    above -35 dB (-32.3 dB): the elastic levers' coupling the docs name as the open problem."""
+    coupling at resonance is above -30 dB (documented -25.8 dB; 4.2 dB margin) and the static coupling
+    above -35 dB (-32.5 dB): the elastic levers' coupling the docs name as the open problem."""
     rigid = study.study("front_tab_mid", "rigid")
     assert rigid["coupling_yx_band_max_db"] < -30.0
     assert rigid["coupling_yx_low_db"] < -45.0

@@ -3,7 +3,8 @@
 tests/data/notch_block.toml is one elastic block (40 x 26 mm) hung on two right-circular notches of the
 reference stage's lever-hinge size (t = 1.39 mm, R = 3 mm, b = 12.8 mm) and pushed through a third. Its
 six block modes each load mainly one direction of the notches: z (bounce), y, rz, torsion rx, axial x and
-out-of-plane bending ry. The 3-D FEA (stagesim.check, 34 k unknowns, seconds) is the reference."""
+out-of-plane bending ry. The 3-D FEA (stagesim.check, 34 k unknowns, seconds) is the reference; the FEA
+run of the elastic case is shared by its two tests (a module fixture)."""
 
 from pathlib import Path
 
@@ -36,14 +37,26 @@ def test_notches_between_rigid_blocks_match_the_3d_fea():
     assert max(abs(e) for e in errors) < 0.06, errors
 
 
+@pytest.fixture(scope="module")
+def elastic_errors():
+    return _errors("elastic", 1.0)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 13: the lumped model lacks the notches' root-zone compliance in "
-                                        "their stiff directions (measured +10.8 to +12.4 % in z, rx, ry, x)")
-def test_notches_between_elastic_blocks_match_the_3d_fea():
-    """Elastic block in both models: the condensed block (distributing coupling at the notch faces) plus the
-    closed-form notches should give the FEA within 3 % (issue 13's goal: a few percent). Measured: y +3.0 %,
-    rz +0.1 %, but z +11.3 %, rx +10.8 %, ry +12.4 %, axial x +12.1 %: the stiff directions of a notch
-    joined to a part of the same material lose 20-25 % of their stiffness to the root zone, which the
-    condensation's distributing face does not hold."""
-    errors = _errors("elastic", 1.0)
-    assert max(abs(e) for e in errors) < 0.03, errors
+@pytest.mark.xfail(strict=True, reason="issue 13: with the notches' root term (stagesim.flexures.root) the stiff "
+                                        "directions are still +5.5 to +7.3 % high (z, rx, ry, x); goal 3 %")
+def test_notches_between_elastic_blocks_match_the_3d_fea(elastic_errors):
+    """Elastic block in both models: the condensed block (rigid notch faces) plus the closed-form notches
+    with their root zones in series should give the FEA within 3 % (issue 13's goal: a few percent).
+    Measured: y -0.4 %, rz -4.4 % (the closed form's own rotation error, -5.4 % between rigid blocks),
+    but z +6.7 %, rx +5.7 %, ry +7.3 %, axial x +5.5 % (docs/model.md section 8)."""
+    assert max(abs(e) for e in elastic_errors) < 0.03, elastic_errors
+
+
+@pytest.mark.slow
+def test_root_term_holds_the_elastic_block_within_eight_percent(elastic_errors):
+    """The present state, held: every block mode within 8 % (measured at most +7.3 %, ry; 0.7 % margin,
+    about the FEA's own mesh change on refinement x1.5 plus the fit's error on the notch's stiff
+    directions). Without the root term (distributing faces at the notches) they were +10.8 to +12.4 %,
+    so this fails if the root term is lost."""
+    assert max(abs(e) for e in elastic_errors) < 0.08, elastic_errors
