@@ -15,9 +15,9 @@ points, the stiffness a continuum FEA of the part itself gives:
    the notch's root zone on the part, which the rigid face leaves out, is a series compliance of the
    notch (:mod:`stagesim.flexures.root`, from a 3-D FE decomposition; a distributing face does not hold
    it for a short, deep notch: measured, docs/model.md section 8). A part with fewer than two flexures
-   has nothing to deform between and stays rigid; so does a part without plate material or with an explicit mass (a lumped body), and a part
-   a stack drives directly (its stack is a slide joint on it: give the stack a pad part and a hinge to
-   the part, as real stages have).
+   has nothing to deform between and stays rigid; so does a part without plate material or with an
+   explicit mass (a lumped body), and a part a stack drives directly (its stack is a slide joint on it:
+   give the stack a pad part and a hinge to the part, as real stages have).
 2. **Stiffness.** The part is meshed in 3-D with stubs of its flexures and condensed onto the nodes
    (Guyan, static condensation: K_c = K_mm - K_ms K_ss^-1 K_sm,
    :func:`stagesim.fea.condense.condensed_part_stiffness`): K_c is 6n x 6n, singular only by the

@@ -29,8 +29,8 @@ error per DOF: x 2.7 %, z 8.7 %, rx 13.5 %, ry 1.2 %, rz 7.7 % of D (D itself is
 compliance, so of the stiffness a few tenths of a percent to 3 %). Blocks twice as wide change D by
 -10.5...+14.6 % (z and rx the most; the others within 2.2 %). Across t (y) the decomposition gives a
 small negative D (-1 to -4 % of the notch's y compliance at every point: the rigid-face blocks
-over-constrain their faces' warping); the model takes D_y = 0. Outside the fitted ranges t/R and b/2R are clamped to them (:data:`FIT_RANGE`), and
-:func:`root_fit_extrapolated` says so.
+over-constrain their faces' warping); the model takes D_y = 0. Outside the fitted ranges t/R and
+b/2R are clamped to them (:data:`FIT_RANGE`), and :func:`root_fit_extrapolated` says so.
 
 References: the decomposition follows the series-interface idea of Guyan-condensed substructures (R. J.
 Guyan, AIAA J. 3(2) (1965) 380); the out-of-plane root-zone effect for short, deep hinges is discussed
