@@ -126,3 +126,29 @@ def test_stress_map_of_a_rooted_notch_is_its_own_deformation(tmp_path_factory):
     assert np.allclose(world_stiffness(flex) @ own, wrench, rtol=1e-9, atol=1e-12 * np.abs(wrench).max())
     # The root holds part of the strain energy: U_notch = 1/2 w C_f w below U = 1/2 w (C_f + C_root) w.
     assert 0.5 * own @ wrench < 0.5 * e_total @ wrench
+
+
+@pytest.mark.slow
+def test_chain_statics_match_the_3d_fea(study):
+    """A chain the lumped model builds (frame, notch, elastic block, notch, rigid tip;
+    stagesim.fea.specimens.notch_chain_specimen, the lever notch's t/R, b/2R): the tip's 6x6 compliance
+    from the condensed mechanism (rigid notch faces + root terms) against the 3-D FE at the study's mesh.
+    Measured: axial x +5.9 %, the others within 2.7 % (y -1.4, z +2.7, rx -1.6, ry +1.7, rz -1.1 %);
+    without the root term -3 to -11 %. Bounds: 8 % axial, 4 % otherwise (the fit's own error on D is
+    up to 13 % of a 12-25 % term, 1.5-3 % of the compliance, plus the FE's 0.5 % mesh change)."""
+    from stagesim.condensed import mechanism_stiffness
+    from stagesim.elastic import elastic_parts
+    from stagesim.fea.specimens import CHAIN_BLOCK, TIP, notch_chain_specimen
+
+    mod, _ = study
+    r, t, b = mod.RADIUS_M, 0.4633 * mod.RADIUS_M, 2.1333 * 2 * mod.RADIUS_M
+    layout, point = notch_chain_specimen(mod.E_PA, mod.NU, b, r, t)
+    el = elastic_parts(layout, None)
+    origins = {CHAIN_BLOCK: np.array([3.5 * r, 0.0, 0.0]), TIP: np.array(point)}
+    ms = mechanism_stiffness(layout, el, origins)
+    i = ms.bodies.index(TIP)
+    lumped = np.diag(np.linalg.inv(ms.K))[6 * i:6 * i + 6]
+    fe = np.diag(mod.compliance_of(layout, mod.mesh_for(r, t, b), point)["C"])
+    ratio = lumped / fe
+    assert 1.0 < ratio[0] < 1.08, ratio
+    assert np.all(np.abs(ratio[1:] - 1.0) < 0.04), ratio

@@ -21,7 +21,8 @@ from stagesim.flexures.beam import beam_stiffness
 from stagesim.flexures.notch import notch_stiffness
 from stagesim.layout import FRAME, Flexure, Layout, Part, Solid
 
-__all__ = ["notch_specimen", "leaf_specimen", "cantilever_specimen", "TIP", "BEAM"]
+__all__ = ["notch_specimen", "leaf_specimen", "cantilever_specimen", "notch_chain_specimen", "TIP", "BEAM",
+           "CHAIN_BLOCK"]
 
 #: Name of the rigid block part and of the free cantilever part.
 TIP = "block"
@@ -148,3 +149,35 @@ def block_face_specimen(E: float, nu: float, b: float, R: float, t: float, side:
     else:
         raise ValueError(f"side must be 'root' or 'tip', got {side!r}")
     return Layout(_design(E, nu, b, rho), (body, pad), (), (), (), frame)
+
+
+#: Name of the elastic middle block of :func:`notch_chain_specimen`.
+CHAIN_BLOCK = "mid"
+
+
+def notch_chain_specimen(E: float, nu: float, b: float, R: float, t: float, rho: float = 2810.0,
+                         block: float | None = None, width: float | None = None,
+                         end: float | None = None) -> tuple[Layout, tuple[float, float, float]]:
+    """A chain the lumped model can build: frame, notch A, an elastic block, notch B, a rigid tip block.
+
+    Notch A (centre (R, 0)) joins the clamped frame block x in [-end, 0] to the block ``CHAIN_BLOCK``
+    x in [2R, 2R + block] (`width` wide, default 2 (t + 2R); length default 3R), an ordinary elastic part
+    with two flexures; notch B (centre (3R + block, 0)) joins it to the rigid tip ``TIP`` (an explicit
+    mass, a rigid pad in the FEA) x in [4R + block, 4R + block + end]. The tip's compliance about
+    notch B's centre, the returned point [m], is what both models are compared on (the root zones of
+    both notches sit on the elastic block). E [Pa], nu [-], lengths [m], rho [kg/m^3].
+    """
+    block = 3.0 * R if block is None else block
+    end = R if end is None else end
+    w = t + 2.0 * R
+    width = 2.0 * w if width is None else width
+    zb = (-0.5 * b, 0.5 * b)
+    k = notch_stiffness(E, nu, b, R, t)
+    x_b = 3.0 * R + block
+    a = Flexure("A", FRAME, CHAIN_BLOCK, "circular", (R, 0.0, 0.0), _AXES, k, b, t, 2.0 * R, R, None, (), "A", None)
+    n = Flexure("B", CHAIN_BLOCK, TIP, "circular", (x_b, 0.0, 0.0), _AXES, k, b, t, 2.0 * R, R, None, (), "B", None)
+    mid = Part(CHAIN_BLOCK, (Solid(_rect(2.0 * R, 2.0 * R + block, -0.5 * width, 0.5 * width), *zb),), "block")
+    tip = Part(TIP, (Solid(_rect(4.0 * R + block, 4.0 * R + block + end, -0.5 * w, 0.5 * w), *zb),), "block",
+               mass=TIP_MASS)
+    frame = (Solid(_rect(-end, 0.0, -0.5 * w, 0.5 * w), *zb),)
+    return Layout(_design(E, nu, b, rho), (mid, tip), (a, n), (), (), frame), (x_b, 0.0, 0.0)
