@@ -60,3 +60,18 @@ def test_root_term_holds_the_elastic_block_within_eight_percent(elastic_errors):
     directions). Without the root term (distributing faces at the notches) they were +10.8 to +12.4 %,
     so this fails if the root term is lost."""
     assert max(abs(e) for e in elastic_errors) < 0.08, elastic_errors
+
+
+@pytest.mark.slow
+def test_root_term_moves_the_block_statics_towards_the_fea():
+    """The block under a static load at its centre (scripts/root_zone_diagnostics.py): in each of the
+    notches' stiff directions (x, z, rx, ry) the root term brings the lumped compliance nearer the FEA's
+    (measured lumped / FEA 0.90, 0.97, 0.89, 0.94 with it; 0.78, 0.89, 0.80, 0.82 without), and none
+    is more compliant than the FEA (the remaining gap, docs/model.md section 8, is on the stiff side)."""
+    from conftest import scripts_module
+
+    r = scripts_module("root_zone_diagnostics").block_specimen()
+    with_root, without = r["ratio_lumped_over_fea"], r["ratio_without_root_over_fea"]
+    for i in (0, 2, 3, 4):
+        assert abs(with_root[i] - 1.0) < abs(without[i] - 1.0), (i, with_root, without)
+        assert with_root[i] < 1.0, (i, with_root)
