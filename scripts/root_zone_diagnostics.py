@@ -83,19 +83,22 @@ def block_specimen() -> dict:
             "ratio_without_root_over_fea": (np.diag(C_none) / np.diag(C_fe)).tolist()}
 
 
-def chain(E: float = 71.7e9, nu: float = 0.33, b: float = 12.8e-3, R: float = 3e-3, t: float = 1.39e-3) -> dict:
+def chain(E: float = 71.7e9, nu: float = 0.33, b: float = 12.8e-3, R: float = 3e-3, t: float = 1.39e-3,
+          mesh=None) -> dict:
+    """The chain's tip compliance, lumped / FEA; `mesh` (MeshSettings) replaces the default 3-D mesh."""
     layout, point = notch_chain_specimen(E, nu, b, R, t)
     parts = elastic_parts(layout)
     origins = {CHAIN_BLOCK: np.array([3.5 * R, 0.0, 0.0]), TIP: np.asarray(point)}
 
-    def tip(K):
-        ms_bodies = condensed.mechanism_stiffness(layout, parts, origins).bodies
-        i = ms_bodies.index(TIP)
-        return np.linalg.inv(K)[6 * i:6 * i + 6, 6 * i:6 * i + 6]
+    def tip():
+        ms = condensed.mechanism_stiffness(layout, parts, origins)
+        i = ms.bodies.index(TIP)
+        return np.linalg.inv(ms.K)[6 * i:6 * i + 6, 6 * i:6 * i + 6]
 
-    C_root = tip(condensed.mechanism_stiffness(layout, parts, origins).K)
-    C_none = _without_root(lambda: tip(condensed.mechanism_stiffness(layout, parts, origins).K))
-    system = fea_system(plate_profile(layout), SETTINGS)
+    C_root = tip()
+    C_none = _without_root(tip)
+    settings = SETTINGS if mesh is None else FeaSettings(analysis="3d", n_modes=1, mesh=mesh)
+    system = fea_system(plate_profile(layout), settings)
     C_fe = part_compliance(system, TIP, point)
     return {"n_dofs": int(system.n_dofs), "point_m": list(point),
             "ratio_lumped_over_fea": (np.diag(C_root) / np.diag(C_fe)).tolist(),

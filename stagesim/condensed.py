@@ -45,6 +45,7 @@ __all__ = ["MechanismStiffness", "mechanism_stiffness", "world_stiffness", "shif
 
 
 def _to_world(flex: Flexure, K: np.ndarray) -> np.ndarray:
+    """(6, 6) `K` given in the flexure frame, in world axes: T^T K T, T = blockdiag(F, F)."""
     F = np.asarray(flex.axes, dtype=float)  # rows: flexure axes in world coordinates
     T = np.zeros((6, 6))
     T[:3, :3] = F
@@ -72,12 +73,7 @@ def notch_with_roots(flex: Flexure, design, ends: tuple[bool, bool]) -> np.ndarr
 def world_stiffness(flex: Flexure, stiffness=None) -> np.ndarray:
     """(6, 6) stiffness of a flexure (or of one of its links, `stiffness`) at its centre in world axes
     (diagonal in the flexure frame) [N/m, N/rad, N m/rad]."""
-    F = np.asarray(flex.axes, dtype=float)  # rows: flexure axes in world coordinates
-    k = (flex.stiffness if stiffness is None else stiffness).as_array()
-    out = np.zeros((6, 6))
-    out[:3, :3] = F.T @ np.diag(k[:3]) @ F
-    out[3:, 3:] = F.T @ np.diag(k[3:]) @ F
-    return out
+    return _to_world(flex, np.diag((flex.stiffness if stiffness is None else stiffness).as_array()))
 
 
 @dataclass(frozen=True)

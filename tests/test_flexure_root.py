@@ -44,7 +44,8 @@ def test_two_diagonal_end_compliances_reproduce_the_fe_excess(study):
     n = 0
     for s in data["same_material"]:
         rg = rigid[(round(s["t_over_R"], 4), round(s["b_over_2R"], 4))]
-        dC = np.asarray(s["C_full"]) - np.asarray(s["C_root_block"]) - np.asarray(s["C_tip_block"]) - np.asarray(rg["C_fe"])
+        dC = (np.asarray(s["C_full"]) - np.asarray(s["C_root_block"]) - np.asarray(s["C_tip_block"])
+              - np.asarray(rg["C_fe"]))
         dC = 0.5 * (dC + dC.T)
         D = mod.root_face_compliance(s, rg)
         Rm = rg["R_m"]
@@ -136,19 +137,10 @@ def test_chain_statics_match_the_3d_fea(study):
     Measured: axial x +5.9 %, the others within 2.7 % (y -1.4, z +2.7, rx -1.6, ry +1.7, rz -1.1 %);
     without the root term -3 to -11 %. Bounds: 8 % axial, 4 % otherwise (the fit's own error on D is
     up to 13 % of a 12-25 % term, 1.5-3 % of the compliance, plus the FE's 0.5 % mesh change)."""
-    from stagesim.condensed import mechanism_stiffness
-    from stagesim.elastic import elastic_parts
-    from stagesim.fea.specimens import CHAIN_BLOCK, TIP, notch_chain_specimen
-
     mod, _ = study
     r, t, b = mod.RADIUS_M, 0.4633 * mod.RADIUS_M, 2.1333 * 2 * mod.RADIUS_M
-    layout, point = notch_chain_specimen(mod.E_PA, mod.NU, b, r, t)
-    el = elastic_parts(layout, None)
-    origins = {CHAIN_BLOCK: np.array([3.5 * r, 0.0, 0.0]), TIP: np.array(point)}
-    ms = mechanism_stiffness(layout, el, origins)
-    i = ms.bodies.index(TIP)
-    lumped = np.diag(np.linalg.inv(ms.K))[6 * i:6 * i + 6]
-    fe = np.diag(mod.compliance_of(layout, mod.mesh_for(r, t, b), point)["C"])
-    ratio = lumped / fe
+    diagnostics = scripts_module("root_zone_diagnostics")
+    result = diagnostics.chain(mod.E_PA, mod.NU, b, r, t, mesh=mod.mesh_for(r, t, b))
+    ratio = np.asarray(result["ratio_lumped_over_fea"])
     assert 1.0 < ratio[0] < 1.08, ratio
     assert np.all(np.abs(ratio[1:] - 1.0) < 0.04), ratio

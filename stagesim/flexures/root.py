@@ -19,7 +19,7 @@ between rigid blocks, C_notch (all 6x6 at the notch centre). The excess
 is split into two equal end compliances D, diagonal in the notch frame at their end faces (the form
 fits the 36 entries of dC within 1e-3 of its largest at every point).
 
-Fit (labelled; ``fit_root_face`` of that script, re-run by ``tests/test_root_zone.py``): per DOF,
+Fit (labelled; ``fit_root_face`` of that script, re-run by ``tests/test_flexure_root.py``): per DOF,
 
     D_i = a_i (t/R)^p_i (b/2R)^q_i C_closed,i,
 
@@ -42,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from stagesim.flexures.notch import notch_stiffness
+from stagesim.flexures.stiffness import DOF_NAMES
 
 __all__ = ["ROOT_FIT", "FIT_RANGE", "transport", "notch_root_compliance", "root_fit_extrapolated",
            "series_root_stiffness"]
@@ -57,7 +58,6 @@ ROOT_FIT: dict[str, tuple[float, float, float] | None] = {
 }
 #: Fitted ranges: t/R and b/2R of the study's points.
 FIT_RANGE = {"t_over_R": (0.2, 0.8), "b_over_2R": (1.0, 4.0)}
-_DOFS = ("x", "y", "z", "rx", "ry", "rz")
 
 
 def transport(d) -> np.ndarray:
@@ -101,7 +101,7 @@ def notch_root_compliance(E: float, nu: float, b: float, R: float, t: float) -> 
     bd = min(max(b / (2.0 * R), b0), b1)
     closed = notch_stiffness(E, nu, b, R, t, "paros_weisbord").as_array()
     out = np.zeros(6)
-    for i, dof in enumerate(_DOFS):
+    for i, dof in enumerate(DOF_NAMES):
         fit = ROOT_FIT[dof]
         if fit is not None:
             a, p, q = fit
