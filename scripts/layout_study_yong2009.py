@@ -1,6 +1,7 @@
 """Layout study for a decoupled reference stage (issue 14): where the cross-coupling of lever layouts comes from.
 
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
+    python scripts/layout_study_yong2009.py --mesh-check
 
 What it computes
 ----------------
@@ -33,6 +34,16 @@ Layouts (axis frame: u along the drive, v across; the lever lies along v)
                    axes detuned: does a split of the near-degenerate modes remove the coupling?).
 ``slotted``        all three hinge centres on the lever's centre line: the stack and the drive bar's stem
                    reach into slots at the lever's ends, the pivot's frame island sits in a window.
+``*_guided``       each drive bar held to the frame by two support pairs at its ends (as the guide bar is), so
+                   that sideways loads on it go to the frame, not to the lever: ``front_mid_guided``,
+                   ``front_tab_mid_guided`` (the ``front`` levers), and the ``strut`` layouts below.
+``strut_mid``      the committed lever (second-class: the stack between pivot and output) with a link of
+                   STRUT between its output hinge and the drive bar and a second notch at the bar (stiff
+                   along the drive, soft across), sensors as ``front_tab_mid``; ``strut_mid_guided`` with
+                   the drive bars guided; ``strut_long_mid_guided`` with a link of LONG_STRUT;
+                   ``strut_long_mid_guided_ys`` that with the y axis' support leaves Y_SUPPORT_SCALE times
+                   thicker (f_y about 4 % above f_x: the two first modes separated);
+                   ``strut_long_thin_mid_guided`` with the link's two notches LINK_HINGE thick.
 
 The lever's overhang is 0.5 mm in the ``front`` layouts (at 2 mm its end would overlap the other axis'
 stack base at the committed dimensions).
@@ -67,6 +78,13 @@ RESULTS = ROOT / "scripts" / "layout_study_yong2009.json"
 OUTPUT_TAB = 3.5e-3
 #: Inner-section pair length of ``front_tab_long`` [m] (committed: 6 mm).
 LONG_PAIR = 10e-3
+#: Length of the output link of the ``strut`` layouts [m]: ``strut_*`` and ``strut_long_*``.
+STRUT = 8e-3
+LONG_STRUT = 16e-3
+#: Throat of the link's two notches in ``strut_long_thin_mid_guided`` [m] (the lever hinges: 1.39 mm).
+LINK_HINGE = 0.9e-3
+#: Thickness factor of the y axis' support leaves in ``strut_long_mid_guided_ys`` (f_y about 4 % above f_x).
+Y_SUPPORT_SCALE = 1.15
 #: Band of the largest cross-coupling ratio: 10 Hz to this multiple of the x mode (issue 14's acceptance).
 BAND_FACTOR = 1.2
 
@@ -187,13 +205,97 @@ def slotted(d: dict) -> dict:
     return d
 
 
+def _guided(d: dict) -> dict:
+    """Each drive bar held to the frame by two support pairs at its ends, as the guide bar is: the bar moves
+    along the drive and carries sideways loads (the other axis' drive pair, bent by the platform's motion)
+    to the frame instead of to the lever."""
+    t = _template(d)
+    d["parameters"]["drive_support_spacing"] = "drive_bar_depth - t_beam"
+    for sign, name in ((1.0, "drive_support_pos"), (-1.0, "drive_support_neg")):
+        t["flexures"].append({
+            "name": name, "kind": "leaf_pair", "parent": "drive_bar", "child": "frame",
+            "centre": ["(u_bar0 + u_bar1) / 2", f"{sign} * (bar_span / 2 + support_length / 2)"],
+            "direction": [0.0, sign], "length": "support_length", "thickness": "t_beam",
+            "spacing": "drive_support_spacing"})
+    return d
+
+
+def _strut(d: dict, length: float) -> dict:
+    """A link between the lever's output hinge and the drive bar, with a second notch at the bar: stiff along
+    the drive, soft across (two hinges), so the lever's output arc does not push the guided bar sideways."""
+    p, t = d["parameters"], _template(d)
+    p["strut_length"] = length
+    p["strut_width"] = "hinge_width + 2e-3"  # the notch end lines backed by material, 1 mm each side
+    p["u_link1"] = "u_bar0 - 2 * R_hinge"
+    p["u_link0"] = "u_link1 - strut_length"
+    p["u_lev1"] = "u_link0 - 2 * R_hinge"
+    t["parts"].append({"name": "link", "shapes": [
+        {"rect": {"centre": ["(u_link0 + u_link1) / 2", 0.0], "size": ["strut_length", "strut_width"]}}]})
+    out = _item(t["flexures"], "output_hinge")
+    out["child"], out["centre"] = "link", ["u_link0 - R_hinge", 0.0]
+    t["flexures"].append({"name": "link_hinge", "kind": "notch", "parent": "link", "child": "drive_bar",
+                          "centre": ["u_bar0 - R_hinge", 0.0], "direction": [1.0, 0.0],
+                          "thickness": "t_hinge", "radius": "R_hinge"})
+    return d
+
+
+def _y_supports_scaled(d: dict, scale: float) -> dict:
+    """The y axis' support leaves (drive and guide bars) `scale` times thicker: f_y rises, f_x stays."""
+    t = _template(d)
+    t.setdefault("parameters", {})["support_scale"] = 1.0
+    for f in t["flexures"]:
+        if "support" in f["name"]:
+            f["thickness"] = f"({f['thickness']}) * support_scale"
+    next(u for u in d["use"] if u["prefix"] == "y_").setdefault("parameters", {})["support_scale"] = scale
+    return d
+
+
+def front_mid_guided(d: dict) -> dict:
+    return _guided(_midplane_sensors(front(d)))
+
+
+def front_tab_mid_guided(d: dict) -> dict:
+    return _guided(front_tab_mid(d))
+
+
+def strut_mid(d: dict) -> dict:
+    return _midplane_sensors(_strut(d, STRUT))
+
+
+def strut_mid_guided(d: dict) -> dict:
+    return _guided(strut_mid(d))
+
+
+def strut_long_mid_guided(d: dict) -> dict:
+    return _guided(_midplane_sensors(_strut(d, LONG_STRUT)))
+
+
+def strut_long_mid_guided_ys(d: dict) -> dict:
+    return _y_supports_scaled(strut_long_mid_guided(d), Y_SUPPORT_SCALE)
+
+
+def strut_long_thin_mid_guided(d: dict) -> dict:
+    """``strut_long_mid_guided`` with both notches of the link LINK_HINGE thick: a notch's bending stiffness
+    goes about as t^2.5, its axial stiffness about as t^0.5, so thin link notches make the link soft across
+    and keep it stiff along the drive."""
+    d = strut_long_mid_guided(d)
+    d["parameters"]["t_link"] = LINK_HINGE
+    for name in ("output_hinge", "link_hinge"):
+        _item(_template(d)["flexures"], name)["thickness"] = "t_link"
+    return d
+
+
 LAYOUTS = {f.__name__: f for f in (committed, front, front_tab, front_tab_long, front_tab_mid, front_tab_long_mid,
-                                    front_tab_long_mid_y3, front_tab_long_mid_y6, slotted)}
+                                    front_tab_long_mid_y3, front_tab_long_mid_y6, slotted, front_mid_guided,
+                                    front_tab_mid_guided, strut_mid, strut_mid_guided, strut_long_mid_guided,
+                                    strut_long_mid_guided_ys, strut_long_thin_mid_guided)}
 
 
-def study(name: str, parts: str) -> dict:
-    """The predicted numbers of one layout with `parts` ``"rigid"`` or ``"elastic"`` (module notes)."""
-    d = _model_settings(LAYOUTS[name](tomllib.loads(DESIGN_FILE.read_text())))
+def study(name: str, parts: str, data: dict | None = None) -> dict:
+    """The predicted numbers of one layout with `parts` ``"rigid"`` or ``"elastic"`` (module notes), built
+    from the committed design file's data (or `data`, such data edited)."""
+    base = copy.deepcopy(data) if data is not None else tomllib.loads(DESIGN_FILE.read_text())
+    d = _model_settings(LAYOUTS[name](base))
     set_value(d, "simulation.parts", parts)
     stage = build_stage(design_from_dict(d))
     modal = compute_modes(stage.model, stage.linear, 16)
@@ -216,6 +318,36 @@ def study(name: str, parts: str) -> dict:
     }
 
 
+#: The part meshes and platform sizes of :func:`mesh_sensitivity`: the default condensation mesh and one
+#: finer (3 across each flexure stub, 3 mm in the parts, 4 layers), each at the committed P2 and 5 um more.
+MESH_CHECK = {"default": None, "fine": (3, 3e-3, 4)}
+MESH_CHECK_P2 = (35.995e-3, 36.000e-3)
+
+
+def mesh_sensitivity(name: str = "strut_long_mid_guided_ys") -> dict:
+    """The elastic-parts band maximum of `name` for each part mesh of MESH_CHECK and platform size of
+    MESH_CHECK_P2: how much the condensation mesh moves a coupling of order 1e-3.5 of the direct one
+    (docs/model.md). Sets :data:`stagesim.elastic.PART_MESH` for the duration of each run."""
+    import stagesim.elastic as elastic
+    from stagesim.fea.mesh import MeshSettings
+
+    default, out = elastic.PART_MESH, {}
+    base = tomllib.loads(DESIGN_FILE.read_text())
+    try:
+        for label, mesh in MESH_CHECK.items():
+            elastic.PART_MESH = default if mesh is None else MeshSettings(
+                elements_across=mesh[0], part_size=mesh[1], layers=mesh[2])
+            for p2 in MESH_CHECK_P2:
+                d = copy.deepcopy(base)
+                d["parameters"]["P2"] = p2
+                r = study(name, "elastic", d)
+                out[f"{label} P2={p2 * 1e3:.3f} mm"] = {k: r[k] for k in (
+                    "coupling_yx_band_max_db", "coupling_yx_low_db", "first_mode_x_hz", "travel_x_m")}
+    finally:
+        elastic.PART_MESH = default
+    return out
+
+
 def table(results: dict) -> str:
     rows = ["| layout | parts | f_x [Hz] | f_y [Hz] | x mode dir. [deg] | travel [um] | k_s/k_p | A_eff | "
             "cross-axis [%] | G_yx/G_xx low [dB] | band max [dB] at [Hz] | lowest mode [Hz] |",
@@ -236,7 +368,12 @@ def main(argv=None) -> int:
     parser.add_argument("--only", default=",".join(LAYOUTS), help="layouts, comma-separated")
     parser.add_argument("--parts", default="rigid,elastic", help="part models, comma-separated")
     parser.add_argument("--json", type=Path, default=RESULTS, help="results file (merged)")
+    parser.add_argument("--mesh-check", action="store_true",
+                        help="only the part-mesh sensitivity of the coupling at resonance (JSON on stdout)")
     args = parser.parse_args(argv)
+    if args.mesh_check:
+        print(json.dumps(mesh_sensitivity(), indent=1))
+        return 0
     results = json.loads(args.json.read_text()) if args.json.exists() else {}
     for name in args.only.split(","):
         if name not in LAYOUTS:

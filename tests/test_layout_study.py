@@ -37,3 +37,68 @@ def test_colinear_hinges_decouple_with_rigid_levers_not_with_elastic_ones(study)
     assert elastic["coupling_yx_low_db"] > -35.0
     # The levers' roll about their hinge line is the lowest mode, below the first in-plane one.
     assert elastic["lowest_mode"].endswith("bounce") and elastic["lowest_mode_hz"] < elastic["first_mode_x_hz"]
+
+
+@pytest.fixture(scope="module")
+def measured(study):
+    """study.study(name, parts), each computed once for the tests below."""
+    cache = {}
+
+    def get(name: str, parts: str) -> dict:
+        if (name, parts) not in cache:
+            cache[name, parts] = study.study(name, parts)
+        return cache[name, parts]
+
+    return get
+
+
+@pytest.mark.slow
+def test_guided_bars_and_a_long_link_decouple_the_committed_lever_with_elastic_parts(measured):
+    """strut_long_mid_guided (the committed lever, a 16 mm two-notch link to a drive bar guided to the
+    frame): with elastic parts the coupling stays below -30 dB from 10 Hz to 1.2 f_x (documented
+    -32.0 dB: a 2 dB margin, which docs/model.md compares with the parts' mesh noise) and below -55 dB at
+    low frequency (-64.1 dB). Without the guides (strut_mid) the cross channel exceeds the direct one at
+    resonance (documented +11.1 dB; threshold 0 dB): the guides, not the link, decouple."""
+    guided = measured("strut_long_mid_guided", "elastic")
+    assert guided["coupling_yx_band_max_db"] < -30.0
+    assert guided["coupling_yx_low_db"] < -55.0
+    # The committed lever's hinges are not colinear: no soft roll below the first in-plane mode.
+    assert guided["lowest_mode"] == "platform x"
+    assert measured("strut_mid", "elastic")["coupling_yx_band_max_db"] > 0.0
+
+
+@pytest.mark.slow
+def test_separating_the_first_modes_leaves_the_coupling_at_resonance(measured):
+    """strut_long_mid_guided_ys (the y support leaves 15 % thicker): f_y 3.9 % above f_x (threshold 3 %)
+    and the x mode along its axis (documented 0.1 deg; threshold 1 deg), yet the band maximum of
+    |G_yx / G_xx| stays within 2 dB of the mirror-identical layout's (documented -32.5 vs -32.0 dB): near
+    the y resonance the ratio is about the modal coupling over 2 zeta, whatever the split."""
+    same = measured("strut_long_mid_guided", "elastic")
+    split = measured("strut_long_mid_guided_ys", "elastic")
+    assert split["first_mode_y_hz"] / split["first_mode_x_hz"] - 1.0 > 0.03
+    assert abs(split["x_mode_direction_deg"]) < 1.0
+    assert abs(split["coupling_yx_band_max_db"] - same["coupling_yx_band_max_db"]) < 2.0
+
+
+@pytest.mark.slow
+def test_first_class_levers_lose_more_amplification_than_the_committed_lever(measured):
+    """front_mid_guided (first-class levers: the pivot between stack and output) against
+    strut_long_mid_guided (second-class) with elastic parts: effective amplification 1.16 against 1.54
+    documented (ratio 0.75; threshold 0.85). The first-class pivot carries F_in + F_out and a pivot
+    displacement d costs (A + 1) d of output motion instead of (A - 1) d."""
+    first = measured("front_mid_guided", "elastic")["amplification_effective_x"]
+    second = measured("strut_long_mid_guided", "elastic")["amplification_effective_x"]
+    assert first < 0.85 * second
+
+
+@pytest.mark.slow
+def test_thin_link_notches_lower_the_coupling_at_resonance(measured):
+    """strut_long_thin_mid_guided (the link's notches 0.9 mm instead of 1.39 mm) against
+    strut_long_mid_guided, elastic parts: the band maximum falls from -32.0 to -56.7 dB documented
+    (threshold: 10 dB lower), with the first mode within 1 % (2416 vs 2432 Hz) and the travel within
+    1 % (19.74 vs 19.78 um): the link's sideways stiffness is the remaining coupling path."""
+    thick = measured("strut_long_mid_guided", "elastic")
+    thin = measured("strut_long_thin_mid_guided", "elastic")
+    assert thin["coupling_yx_band_max_db"] < thick["coupling_yx_band_max_db"] - 10.0
+    assert abs(thin["first_mode_x_hz"] / thick["first_mode_x_hz"] - 1.0) < 0.01
+    assert abs(thin["travel_x_m"] / thick["travel_x_m"] - 1.0) < 0.01
