@@ -1,7 +1,7 @@
 """Layout study for a decoupled reference stage (issue 14): where the cross-coupling of lever layouts comes from.
 
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
-    python scripts/layout_study_yong2009.py --mesh-check
+    python scripts/layout_study_yong2009.py --mesh-check | --refit
 
 What it computes
 ----------------
@@ -291,11 +291,13 @@ LAYOUTS = {f.__name__: f for f in (committed, front, front_tab, front_tab_long, 
                                     strut_long_mid_guided_ys, strut_long_thin_mid_guided)}
 
 
-def study(name: str, parts: str, data: dict | None = None) -> dict:
+def study(name: str, parts: str, data: dict | None = None, parameters: dict | None = None) -> dict:
     """The predicted numbers of one layout with `parts` ``"rigid"`` or ``"elastic"`` (module notes), built
-    from the committed design file's data (or `data`, such data edited)."""
+    from the committed design file's data (or `data`, such data edited); `parameters` are set after the
+    layout is applied (values of its own parameters, e.g. ``t_link``)."""
     base = copy.deepcopy(data) if data is not None else tomllib.loads(DESIGN_FILE.read_text())
     d = _model_settings(LAYOUTS[name](base))
+    d["parameters"].update(parameters or {})
     set_value(d, "simulation.parts", parts)
     stage = build_stage(design_from_dict(d))
     modal = compute_modes(stage.model, stage.linear, 16)
@@ -348,6 +350,71 @@ def mesh_sensitivity(name: str = "strut_long_mid_guided_ys") -> dict:
     return out
 
 
+#: The exploratory refit (:func:`refit`): free parameter, start, bounds. The notch throats are given as
+#: t / R, kept inside the range the root-zone fit covers (t/R 0.2-0.8, :mod:`stagesim.flexures.root`);
+#: the start is the committed file's dimensions and LINK_HINGE.
+REFIT_FREE = (
+    ("lever_width", 26.298e-3, 10e-3, 50e-3),
+    ("hinge_ratio", 1.39 / 3.0, 0.2, 0.8),
+    ("R_hinge", 3.0e-3, 1e-3, 6e-3),
+    ("P2", 35.995e-3, 20e-3, 50e-3),
+    ("output_arm", 45e-3, 20e-3, 70e-3),
+    ("t_beam", 0.675e-3, 0.3e-3, 1.2e-3),
+    ("link_ratio", 0.9 / 3.0, 0.2, 0.8),
+)
+#: The paper's numbers the refit aims at (as scripts/derive_yong2009.py), x axis, elastic parts.
+REFIT_TARGETS = {"first_mode_x_hz": 2730.0, "travel_x_m": 25e-6, "stiffness_ratio_x": 0.20}
+#: One-sided penalty above this band maximum [dB]: the -30 dB goal less the part mesh's few dB of noise.
+REFIT_COUPLING_DB = -36.0
+
+
+def refit_parameters(x) -> dict:
+    """Design parameters of a REFIT_FREE vector: t_hinge = hinge_ratio R, t_link = link_ratio R, the input
+    arm from the output arm at the paper's lever ratio 2.5."""
+    v = {name: float(value) for (name, *_), value in zip(REFIT_FREE, x)}
+    v["t_hinge"] = v.pop("hinge_ratio") * v["R_hinge"]
+    v["t_link"] = v.pop("link_ratio") * v["R_hinge"]
+    v["input_arm"] = v["output_arm"] / 2.5
+    return v
+
+
+def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 80, progress=None) -> dict:
+    """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
+    when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
+    done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
+
+    Returns the start and the best evaluated point (parameters and the numbers of :func:`study`), the
+    number of evaluations and the optimiser's status."""
+    from scipy.optimize import least_squares
+
+    from stagesim.exceptions import StagesimError
+
+    evaluations = []
+
+    def residuals(x):
+        try:
+            r = study(name, "elastic", parameters=refit_parameters(x))
+        except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
+            evaluations.append({"x": list(map(float, x)), "error": str(err)})
+            return np.full(len(REFIT_TARGETS) + 1, 10.0)
+        res = [np.log(r[k] / v) for k, v in REFIT_TARGETS.items()]
+        res.append(max(0.0, (r["coupling_yx_band_max_db"] - REFIT_COUPLING_DB) / 10.0))
+        evaluations.append({"x": list(map(float, x)), "result": r, "cost": 0.5 * float(np.sum(np.square(res)))})
+        if progress:
+            progress(evaluations[-1])
+        return np.array(res)
+
+    x0 = np.array([f[1] for f in REFIT_FREE])
+    fit = least_squares(residuals, x0, bounds=([f[2] for f in REFIT_FREE], [f[3] for f in REFIT_FREE]),
+                        x_scale=x0, diff_step=5e-3, xtol=1e-6, ftol=1e-8, max_nfev=max_evaluations)
+    ok = [e for e in evaluations if "result" in e]
+    best = min(ok, key=lambda e: e["cost"])
+    return {"layout": name, "start": {"parameters_m": refit_parameters(x0), **ok[0]},
+            "best": {"parameters_m": refit_parameters(best["x"]), **best},
+            "evaluations": len(evaluations), "status": int(fit.status), "targets": REFIT_TARGETS,
+            "coupling_penalty_above_db": REFIT_COUPLING_DB}
+
+
 def table(results: dict) -> str:
     rows = ["| layout | parts | f_x [Hz] | f_y [Hz] | x mode dir. [deg] | travel [um] | k_s/k_p | A_eff | "
             "cross-axis [%] | G_yx/G_xx low [dB] | band max [dB] at [Hz] | lowest mode [Hz] |",
@@ -370,9 +437,18 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, default=RESULTS, help="results file (merged)")
     parser.add_argument("--mesh-check", action="store_true",
                         help="only the part-mesh sensitivity of the coupling at resonance (JSON on stdout)")
+    parser.add_argument("--refit", action="store_true",
+                        help="only the exploratory refit of strut_long_thin_mid_guided (about 30 min; merged "
+                             "into the results file under 'refit')")
     args = parser.parse_args(argv)
     if args.mesh_check:
         print(json.dumps(mesh_sensitivity(), indent=1))
+        return 0
+    if args.refit:
+        results = json.loads(args.json.read_text()) if args.json.exists() else {}
+        results["refit"] = refit(progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
+        args.json.write_text(json.dumps(results, indent=1) + "\n")
+        print(json.dumps(results["refit"]["best"], indent=1))
         return 0
     results = json.loads(args.json.read_text()) if args.json.exists() else {}
     for name in args.only.split(","):
