@@ -378,13 +378,18 @@ def refit_parameters(x) -> dict:
     return v
 
 
-def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 80, progress=None) -> dict:
+class _Budget(Exception):
+    """The refit's evaluation budget is spent."""
+
+
+def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
     when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
 
     Returns the start and the best evaluated point (parameters and the numbers of :func:`study`), the
-    number of evaluations and the optimiser's status."""
+    number of evaluations (every model evaluation counts, the finite differences too: the fit stops when
+    `max_evaluations` are spent) and the optimiser's status (None when the budget ended it)."""
     from scipy.optimize import least_squares
 
     from stagesim.exceptions import StagesimError
@@ -392,6 +397,8 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 80, p
     evaluations = []
 
     def residuals(x):
+        if len(evaluations) >= max_evaluations:
+            raise _Budget
         try:
             r = study(name, "elastic", parameters=refit_parameters(x))
         except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
@@ -405,13 +412,16 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 80, p
         return np.array(res)
 
     x0 = np.array([f[1] for f in REFIT_FREE])
-    fit = least_squares(residuals, x0, bounds=([f[2] for f in REFIT_FREE], [f[3] for f in REFIT_FREE]),
-                        x_scale=x0, diff_step=5e-3, xtol=1e-6, ftol=1e-8, max_nfev=max_evaluations)
+    try:
+        status = int(least_squares(residuals, x0, bounds=([f[2] for f in REFIT_FREE], [f[3] for f in REFIT_FREE]),
+                                   x_scale=x0, diff_step=5e-3, xtol=1e-6, ftol=1e-8).status)
+    except _Budget:
+        status = None
     ok = [e for e in evaluations if "result" in e]
     best = min(ok, key=lambda e: e["cost"])
     return {"layout": name, "start": {"parameters_m": refit_parameters(x0), **ok[0]},
             "best": {"parameters_m": refit_parameters(best["x"]), **best},
-            "evaluations": len(evaluations), "status": int(fit.status), "targets": REFIT_TARGETS,
+            "evaluations": len(evaluations), "status": status, "targets": REFIT_TARGETS,
             "coupling_penalty_above_db": REFIT_COUPLING_DB}
 
 
@@ -438,7 +448,7 @@ def main(argv=None) -> int:
     parser.add_argument("--mesh-check", action="store_true",
                         help="only the part-mesh sensitivity of the coupling at resonance (JSON on stdout)")
     parser.add_argument("--refit", action="store_true",
-                        help="only the exploratory refit of strut_long_thin_mid_guided (about 30 min; merged "
+                        help="only the exploratory refit of strut_long_thin_mid_guided (90 evaluations, 10-30 min; merged "
                              "into the results file under 'refit')")
     args = parser.parse_args(argv)
     if args.mesh_check:
