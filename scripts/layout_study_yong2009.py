@@ -1,7 +1,7 @@
 """Layout study for a decoupled reference stage (issue 14): where the cross-coupling of lever layouts comes from.
 
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
-    python scripts/layout_study_yong2009.py --mesh-check | --refit
+    python scripts/layout_study_yong2009.py --mesh-check | --refit | --losses
 
 What it computes
 ----------------
@@ -425,6 +425,53 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
             "coupling_penalty_above_db": REFIT_COUPLING_DB}
 
 
+#: The x axis' hinges whose in-plane stiffness (along and across) :func:`amplification_losses` raises, and
+#: by how much: 100 times makes each practically inextensible while its bending stays.
+LOSS_HINGES = ("x_pivot", "x_input_hinge", "x_output_hinge", "x_link_hinge", "x_drive_pair")
+LOSS_FACTOR = 100.0
+
+
+def amplification_losses(name: str = "strut_long_thin_mid_guided", parameters: dict | None = None) -> dict:
+    """Where the effective amplification of the x axis goes (elastic parts): A_eff of the design, then with
+    one item made stiff at a time (each hinge of LOSS_HINGES LOSS_FACTOR times stiffer along and across,
+    all four lever hinges together, the lever rigid), and with rigid parts. The rise over the design's
+    A_eff is that item's share of the loss (the shares need not add up: the items interact)."""
+    import dataclasses
+
+    from stagesim.layout import build_layout
+    from stagesim.linear import linear_system
+    from stagesim.mjcf import build_model
+    from stagesim.stage import Stage
+
+    def data(parts: str, rigid_lever: bool = False) -> dict:
+        d = _model_settings(LAYOUTS[name](tomllib.loads(DESIGN_FILE.read_text())))
+        d["parameters"].update(parameters or {})
+        set_value(d, "simulation.parts", parts)
+        if rigid_lever:
+            _item(_template(d)["parts"], "lever")["elastic"] = False
+        return d
+
+    def a_eff(d: dict, stiff=()) -> float:
+        design = design_from_dict(d)
+        layout = build_layout(design)
+        flexures = tuple(dataclasses.replace(f, stiffness=dataclasses.replace(
+            f.stiffness, x=f.stiffness.x * LOSS_FACTOR, y=f.stiffness.y * LOSS_FACTOR)) if f.name in stiff else f
+            for f in layout.flexures)
+        layout = dataclasses.replace(layout, flexures=flexures)
+        model, info, spec = build_model(layout, visual=False, choose_step=False)
+        stage = Stage(model=model, linear=linear_system(model), design=design, layout=layout, info=info, spec=spec)
+        return compute_statics(stage).axes["x"].amplification_effective
+
+    elastic = data("elastic")
+    out = {"design": a_eff(elastic)}
+    for hinge in LOSS_HINGES:
+        out[f"{hinge} stiff"] = a_eff(elastic, (hinge,))
+    out["lever hinges stiff"] = a_eff(elastic, LOSS_HINGES[:4])
+    out["lever rigid"] = a_eff(data("elastic", rigid_lever=True))
+    out["rigid parts"] = a_eff(data("rigid"))
+    return out
+
+
 def table(results: dict) -> str:
     rows = ["| layout | parts | f_x [Hz] | f_y [Hz] | x mode dir. [deg] | travel [um] | k_s/k_p | A_eff | "
             "cross-axis [%] | G_yx/G_xx low [dB] | band max [dB] at [Hz] | lowest mode [Hz] |",
@@ -447,10 +494,19 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, default=RESULTS, help="results file (merged)")
     parser.add_argument("--mesh-check", action="store_true",
                         help="only the part-mesh sensitivity of the coupling at resonance (JSON on stdout)")
+    parser.add_argument("--losses", action="store_true",
+                        help="only the amplification loss budget at the refit's best point (merged into the "
+                             "results file under 'refit_losses'; run --refit first)")
     parser.add_argument("--refit", action="store_true",
                         help="only the exploratory refit of strut_long_thin_mid_guided (90 evaluations, 10-30 min; merged "
                              "into the results file under 'refit')")
     args = parser.parse_args(argv)
+    if args.losses:
+        results = json.loads(args.json.read_text())
+        results["refit_losses"] = amplification_losses(parameters=refit_parameters(results["refit"]["best"]["x"]))
+        args.json.write_text(json.dumps(results, indent=1) + "\n")
+        print(json.dumps(results["refit_losses"], indent=1))
+        return 0
     if args.mesh_check:
         print(json.dumps(mesh_sensitivity(), indent=1))
         return 0

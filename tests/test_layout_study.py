@@ -102,3 +102,20 @@ def test_thin_link_notches_lower_the_coupling_at_resonance(measured):
     assert thin["coupling_yx_band_max_db"] < thick["coupling_yx_band_max_db"] - 10.0
     assert abs(thin["first_mode_x_hz"] / thick["first_mode_x_hz"] - 1.0) < 0.01
     assert abs(thin["travel_x_m"] / thick["travel_x_m"] - 1.0) < 0.01
+
+
+@pytest.mark.slow
+def test_the_refit_points_amplification_is_lost_mostly_in_the_input_hinge(study):
+    """The loss budget at the exploratory refit's recorded best point (scripts/layout_study_yong2009.json,
+    docs/model.md): stiffening the input hinge along and across gains the most of any single hinge
+    (documented +0.140 against at most +0.052: a ratio of 2.7, threshold 2), and the lever's elasticity is
+    a loss of the same order (+0.198 with the lever rigid; threshold +0.1). Re-measured on the real model
+    from the recorded point."""
+    import json
+
+    best = json.loads(study.RESULTS.read_text())["refit"]["best"]
+    losses = study.amplification_losses(parameters=study.refit_parameters(best["x"]))
+    gain = {k: v - losses["design"] for k, v in losses.items() if k != "design"}
+    others = [gain[f"{h} stiff"] for h in study.LOSS_HINGES if h != "x_input_hinge"]
+    assert gain["x_input_hinge stiff"] > 2.0 * max(others)
+    assert gain["lever rigid"] > 0.1
