@@ -320,33 +320,26 @@ def study(name: str, parts: str, data: dict | None = None, parameters: dict | No
     }
 
 
-#: The part meshes and platform sizes of :func:`mesh_sensitivity`: the default condensation mesh and one
-#: finer (3 across each flexure stub, 3 mm in the parts, 4 layers), each at the committed P2 and 5 um more.
-MESH_CHECK = {"default": None, "fine": (3, 3e-3, 4)}
+#: The part-mesh refinements (``simulation.part_mesh_refinement``) and platform sizes of
+#: :func:`mesh_sensitivity`: the default condensation mesh and 1.5 times finer (3 across each flexure
+#: stub, 2.7 mm in the parts, 4 layers), each at the committed P2 and 5 um more.
+MESH_CHECK = (1.0, 1.5)
 MESH_CHECK_P2 = (35.995e-3, 36.000e-3)
 
 
 def mesh_sensitivity(name: str = "strut_long_mid_guided_ys") -> dict:
-    """The elastic-parts band maximum of `name` for each part mesh of MESH_CHECK and platform size of
-    MESH_CHECK_P2: how much the condensation mesh moves a coupling of order 1e-3.5 of the direct one
-    (docs/model.md). Sets :data:`stagesim.elastic.PART_MESH` for the duration of each run."""
-    import stagesim.elastic as elastic
-    from stagesim.fea.mesh import MeshSettings
-
-    default, out = elastic.PART_MESH, {}
-    base = tomllib.loads(DESIGN_FILE.read_text())
-    try:
-        for label, mesh in MESH_CHECK.items():
-            elastic.PART_MESH = default if mesh is None else MeshSettings(
-                elements_across=mesh[0], part_size=mesh[1], layers=mesh[2])
-            for p2 in MESH_CHECK_P2:
-                d = copy.deepcopy(base)
-                d["parameters"]["P2"] = p2
-                r = study(name, "elastic", d)
-                out[f"{label} P2={p2 * 1e3:.3f} mm"] = {k: r[k] for k in (
-                    "coupling_yx_band_max_db", "coupling_yx_low_db", "first_mode_x_hz", "travel_x_m")}
-    finally:
-        elastic.PART_MESH = default
+    """The elastic-parts band maximum of `name` for each part-mesh refinement of MESH_CHECK and platform size
+    of MESH_CHECK_P2: how much the condensation mesh moves a coupling of order 1e-3.5 of the direct one
+    (docs/model.md)."""
+    out = {}
+    for refinement in MESH_CHECK:
+        for p2 in MESH_CHECK_P2:
+            d = tomllib.loads(DESIGN_FILE.read_text())
+            d["parameters"]["P2"] = p2
+            set_value(d, "simulation.part_mesh_refinement", refinement)
+            r = study(name, "elastic", d)
+            out[f"refinement {refinement:g}, P2 = {p2 * 1e3:.3f} mm"] = {k: r[k] for k in (
+                "coupling_yx_band_max_db", "coupling_yx_low_db", "first_mode_x_hz", "travel_x_m")}
     return out
 
 

@@ -50,13 +50,13 @@ from stagesim.fea.model import FeaSettings
 from stagesim.fea.profile import check_profile, plate_profile
 from stagesim.layout import Layout
 
-__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "PART_MESH", "COUPLING",
-           "cache_folder"]
+__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "PART_MESH", "part_mesh",
+           "COUPLING", "cache_folder"]
 
 
 #: Mesh of the condensation: 3-D, 2 elements across each flexure stub, 4 mm in the parts, 3 layers (the
 #: lever's condensed stiffness is within 0.5 % of the default 3-D mesh's, 3 across, 3 mm, 4 layers, at a
-#: third of the cost).
+#: third of the cost); a design refines it with ``simulation.part_mesh_refinement`` (:func:`part_mesh`).
 PART_MESH = MeshSettings(elements_across=2, part_size=4e-3, layers=3)
 #: How a flexure's end face follows its node, by flexure kind (module notes;
 #: :func:`stagesim.fea.condense.condensed_part_stiffness`): a notch's face is rigid and its root zone is a
@@ -143,8 +143,14 @@ def is_elastic(layout: Layout, part) -> bool:
     return len(part_nodes(layout, part.name)) >= 2
 
 
-def _condensed(part: str, nodes, profile, cache_dir, kinds: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    settings = FeaSettings(analysis="3d", mesh=PART_MESH)
+def part_mesh(refinement: float = 1.0) -> MeshSettings:
+    """The condensation mesh: :data:`PART_MESH`, refined by `refinement` (``simulation.part_mesh_refinement``)."""
+    return PART_MESH if refinement == 1.0 else PART_MESH.refined(refinement)
+
+
+def _condensed(part: str, nodes, profile, cache_dir, kinds: dict, mesh: MeshSettings) -> tuple[np.ndarray, np.ndarray,
+                                                                                                np.ndarray]:
+    settings = FeaSettings(analysis="3d", mesh=mesh)
     attachments = {n.name: n.point for n in nodes}
     coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
     regions = [r for r in profile.regions if (r.role == "part" and r.owner == part) or
@@ -174,9 +180,10 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     profile = plate_profile(layout, check=False)
     cache_dir = cache_folder() if cache_dir is None else cache_dir
     kinds = {f.name: f.kind for f in layout.flexures}
+    mesh = part_mesh(layout.design.simulation.part_mesh_refinement)
     out = {}
     for part in candidates:
         nodes = part_nodes(layout, part.name)
-        K, A, centre = _condensed(part.name, nodes, profile, cache_dir, kinds)
+        K, A, centre = _condensed(part.name, nodes, profile, cache_dir, kinds, mesh)
         out[part.name] = ElasticPart(part.name, nodes, K, A, tuple(float(v) for v in centre))
     return out

@@ -161,6 +161,7 @@ BAD = [
     ("parts.0.shapes.0.rect.size", [0.01], "parts.platform.shapes[0].rect.size", "list of 2 numbers"),
     ("simulation.loops", "glue", "simulation.loops", "unknown loop formulation"),
     ("simulation.flexure_mass", "middle", "simulation.flexure_mass", "unknown flexure mass placement"),
+    ("simulation.part_mesh_refinement", 0.5, "simulation.part_mesh_refinement", "is not in 1 .. 4"),
     ("extra", 1, "extra", "unknown key"),
 ]
 

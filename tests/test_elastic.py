@@ -132,3 +132,25 @@ def test_elastic_parts_lower_every_mode_and_the_stiffness(elastic_layout, layout
     K_r = mechanism_stiffness(layout, {}, origins).K
     w = np.linalg.eigvalsh(K_r - info.stiffness.K)
     assert w.min() > -1e-9 * np.abs(K_r).max()
+
+
+def test_part_mesh_refinement_reaches_the_condensation(tmp_path):
+    """simulation.part_mesh_refinement condenses the parts on the refined mesh (stagesim.elastic.part_mesh):
+    the notch block's condensed stiffness changes, by more than rounding (1e-6) and by less than 5 % in
+    every diagonal term (the default mesh is within 0.5 % of the 3-across one for the lever, module notes
+    of stagesim.elastic; 5 % leaves room for a small block's stub-dominated terms)."""
+    from pathlib import Path
+
+    from stagesim.design import load_design
+
+    design = load_design(Path(__file__).parent / "data" / "notch_block.toml")
+    design = dataclasses.replace(design, simulation=dataclasses.replace(design.simulation, parts="elastic"))
+    fine = dataclasses.replace(design, simulation=dataclasses.replace(design.simulation, part_mesh_refinement=1.5))
+    coarse_parts = elastic_parts(build_layout(design), tmp_path)
+    fine_parts = elastic_parts(build_layout(fine), tmp_path)
+    assert set(coarse_parts) == set(fine_parts) and coarse_parts
+    for name in coarse_parts:
+        a, b = np.diag(coarse_parts[name].stiffness), np.diag(fine_parts[name].stiffness)
+        change = np.abs(b / a - 1.0)
+        assert change.max() > 1e-6
+        assert change.max() < 0.05

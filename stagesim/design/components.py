@@ -17,7 +17,8 @@ from stagesim.materials import Material, material_by_name
 
 __all__ = [
     "MaterialSpec", "PiezoHysteresis", "PiezoStack", "ChargeAmplifier", "CapacitiveSensor", "DampingSpec",
-    "SimulationSpec", "DRIVE_MODES", "LOOP_FORMULATIONS", "PART_MODELS", "FLEXURE_MASS_MODELS", "quantity",
+    "SimulationSpec", "DRIVE_MODES", "LOOP_FORMULATIONS", "PART_MODELS", "FLEXURE_MASS_MODELS",
+    "PART_MESH_REFINEMENT_MAX", "quantity",
 ]
 
 #: Amplifier drive modes (``charge_amplifier.drive``).
@@ -172,6 +173,9 @@ LOOP_FORMULATIONS = ("spring", "weld")
 PART_MODELS = ("elastic", "rigid")
 #: Where each half of a flexure's mass goes on the part it joins (``simulation.flexure_mass``).
 FLEXURE_MASS_MODELS = ("ends", "centre")
+#: Largest ``simulation.part_mesh_refinement``: 4 times the default condensation mesh (8 elements across
+#: each flexure stub, 1 mm elements, 12 layers) is already a fine 3-D FEA of a part.
+PART_MESH_REFINEMENT_MAX = 4.0
 
 
 @dataclass(frozen=True)
@@ -190,7 +194,11 @@ class SimulationSpec:
     each part carries its half of a flexure's mass: ``"ends"`` (the default: at the flexure's end on
     that part, the lumped-mass placement of a beam element; docs/model.md §3) or ``"centre"`` (at the
     flexure's own centroid, as if the whole flexure moved with each part: the placement the reference
-    stage was derived with).
+    stage was derived with). ``part_mesh_refinement`` refines the mesh each elastic part is condensed
+    with (:data:`stagesim.elastic.PART_MESH`, refined by :meth:`stagesim.fea.mesh.MeshSettings.refined`:
+    that many times the elements across each flexure stub and the layers, the element size divided by
+    it), 1 to :data:`PART_MESH_REFINEMENT_MAX`: a convergence check of the elastic model's numbers (the
+    first build at a new refinement condenses every part again).
     """
 
     timestep: float | None = field(default=None, metadata=_q("s"))
@@ -199,3 +207,4 @@ class SimulationSpec:
     sample_rate_hz: float = field(default=40e3, metadata=_q("Hz", doc="rate of the sampled electronics"))
     parts: str = "elastic"
     flexure_mass: str = "ends"
+    part_mesh_refinement: float = field(default=1.0, metadata=_q("-", doc="refinement of the parts' condensation mesh"))

@@ -20,8 +20,8 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from stagesim.design.components import (
-    DRIVE_MODES, FLEXURE_MASS_MODELS, LOOP_FORMULATIONS, PART_MODELS, CapacitiveSensor, ChargeAmplifier, DampingSpec,
-    MaterialSpec, PiezoStack, SimulationSpec,
+    DRIVE_MODES, FLEXURE_MASS_MODELS, LOOP_FORMULATIONS, PART_MESH_REFINEMENT_MAX, PART_MODELS, CapacitiveSensor,
+    ChargeAmplifier, DampingSpec, MaterialSpec, PiezoStack, SimulationSpec,
 )
 from stagesim.design.expressions import resolve_parameters
 from stagesim.design.mechanism import (
@@ -449,6 +449,9 @@ def design_from_dict(data: dict, copy_data: bool = True) -> StageDesign:
     if simulation.flexure_mass not in FLEXURE_MASS_MODELS:
         raise DesignError("simulation.flexure_mass", f"unknown flexure mass placement {simulation.flexure_mass!r}; "
                                                      f"known: {', '.join(FLEXURE_MASS_MODELS)}")
+    if not 1.0 <= simulation.part_mesh_refinement <= PART_MESH_REFINEMENT_MAX:
+        raise DesignError("simulation.part_mesh_refinement",
+                          f"{simulation.part_mesh_refinement!r} (dimensionless) is not in 1 .. {PART_MESH_REFINEMENT_MAX:g}")
 
     plate = (-0.5 * b, 0.5 * b)
     frame = data.get("frame", {})
