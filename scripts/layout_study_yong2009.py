@@ -1,6 +1,7 @@
 """Layout study for a decoupled reference stage (issue 14): where the cross-coupling of lever layouts comes from.
 
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
+    python scripts/layout_study_yong2009.py --only NAME,... --refined FACTOR
     python scripts/layout_study_yong2009.py --mesh-check | --refit | --losses
 
 What it computes
@@ -485,6 +486,9 @@ def main(argv=None) -> int:
     parser.add_argument("--only", default=",".join(LAYOUTS), help="layouts, comma-separated")
     parser.add_argument("--parts", default="rigid,elastic", help="part models, comma-separated")
     parser.add_argument("--json", type=Path, default=RESULTS, help="results file (merged)")
+    parser.add_argument("--refined", type=float, default=None, metavar="FACTOR",
+                        help="with --only: elastic parts on the part mesh refined FACTOR times "
+                             "(simulation.part_mesh_refinement), stored as 'elastic_refined_<FACTOR>'")
     parser.add_argument("--mesh-check", action="store_true",
                         help="only the part-mesh sensitivity of the coupling at resonance (JSON on stdout)")
     parser.add_argument("--losses", action="store_true",
@@ -514,6 +518,14 @@ def main(argv=None) -> int:
         if name not in LAYOUTS:
             print(f"--only: unknown layout {name!r} (known: {', '.join(LAYOUTS)})", file=sys.stderr)
             return 2
+        if args.refined is not None:
+            d = tomllib.loads(DESIGN_FILE.read_text())
+            set_value(d, "simulation.part_mesh_refinement", args.refined)
+            key = f"elastic_refined_{args.refined:g}"
+            results.setdefault(name, {})[key] = study(name, "elastic", d)
+            print(f"{name} {key}: {json.dumps(results[name][key])}", file=sys.stderr, flush=True)
+            args.json.write_text(json.dumps(results, indent=1) + "\n")
+            continue
         for parts in args.parts.split(","):
             results.setdefault(name, {})[parts] = study(name, parts)
             print(f"{name} {parts}: {json.dumps(results[name][parts])}", file=sys.stderr, flush=True)
