@@ -95,7 +95,8 @@ def test_first_class_levers_lose_more_amplification_than_the_committed_lever(mea
 def test_thin_link_notches_lower_the_coupling_at_resonance(measured):
     """strut_long_thin_mid_guided (the link's notches 0.9 mm instead of 1.39 mm) against
     strut_long_mid_guided, elastic parts: the band maximum falls from -32.0 to -56.7 dB documented
-    (threshold: 10 dB lower), with the first mode within 1 % (2416 vs 2432 Hz) and the travel within
+    (threshold: 10 dB lower; with the part mesh refined 1.5 times -33.1 and -46.9 dB, still 13.8 dB
+    apart), with the first mode within 1 % (2416 vs 2432 Hz) and the travel within
     1 % (19.74 vs 19.78 um): the link's sideways stiffness is the remaining coupling path."""
     thick = measured("strut_long_mid_guided", "elastic")
     thin = measured("strut_long_thin_mid_guided", "elastic")
