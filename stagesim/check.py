@@ -64,6 +64,7 @@ from stagesim.fea.modal import fold_direction_deg
 from stagesim.fea.model import FeaSettings
 from stagesim.fea.run import FeaResult, run_fea
 from stagesim.modes import ModalResult, compute_modes
+from stagesim.smallmotion import skew
 from stagesim.stage import Stage
 from stagesim.statics import StaticsResult, compute_statics
 
@@ -120,10 +121,6 @@ class PartMotions:
     motions: np.ndarray
 
 
-def _skew(d: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
-
-
 def lumped_part_motions(stage: Stage, modes: ModalResult) -> PartMotions:
     """Each lumped mode as the rigid motions of the parts (module docstring)."""
     model, mech = stage.model, stage.mechanism
@@ -154,7 +151,7 @@ def lumped_part_motions(stage: Stage, modes: ModalResult) -> PartMotions:
             Mb[:3, :3] = model.body_mass[b] * np.eye(3)
             Mb[3:, 3:] = R @ np.diag(model.body_inertia[b]) @ R.T
             X = np.eye(6)
-            X[:3, 3:] = -_skew(data.xipos[b] - c)
+            X[:3, 3:] = -skew(data.xipos[b] - c)
             mujoco.mj_jacBodyCom(model, data, jp, jr, b)
             vel = np.vstack([jp, jr]) @ shapes  # (6, n_modes)
             Mp += X.T @ Mb @ X

@@ -26,6 +26,7 @@ import numpy as np
 
 from stagesim.exceptions import ModelError
 from stagesim.plugins import FLEXURE_PLUGIN_NAME
+from stagesim.smallmotion import skew
 
 __all__ = [
     "ElementSpec", "LumpedFlexure", "lump", "rigid_transform", "format_matrix", "parse_matrix",
@@ -82,11 +83,6 @@ class LumpedFlexure:
     damping: np.ndarray
 
 
-def _skew(v) -> np.ndarray:
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def rigid_transform(flexure_axes, flexure_centre, element_axes, element_centre) -> np.ndarray:
     """(6, 6) map from the element's relative motion to a flexure's deformation, to first order.
 
@@ -107,7 +103,7 @@ def rigid_transform(flexure_axes, flexure_centre, element_axes, element_centre) 
     FG = F.T @ G
     A = np.zeros((6, 6))
     A[:3, :3] = FG
-    A[:3, 3:] = -F.T @ _skew(r) @ G
+    A[:3, 3:] = -F.T @ skew(r) @ G
     A[3:, 3:] = FG
     return A
 
@@ -295,7 +291,7 @@ def element_jacobian(model: mujoco.MjModel, data: mujoco.MjData, element: ModelE
         mujoco.mj_jacSite(model, data, jp2, jr2, b)
         R1 = data.site_xmat[a].reshape(3, 3)
         r = data.site_xpos[b] - data.site_xpos[a]
-        rows += [R1.T @ (jp2 - jp1 + _skew(r) @ jr1), R1.T @ (jr2 - jr1)]
+        rows += [R1.T @ (jp2 - jp1 + skew(r) @ jr1), R1.T @ (jr2 - jr1)]
     return np.vstack(rows)
 
 

@@ -71,10 +71,6 @@ def body_jacobians(model: mujoco.MjModel, data: mujoco.MjData, mechanism: Mechan
     return BodyJacobians(ids, parts, np.array(jps), np.array(jrs), np.array(inertia), np.array(com))
 
 
-def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def kinetic_energies(model: mujoco.MjModel, jacobians: BodyJacobians, qdots: np.ndarray) -> list[dict]:
     """Per-part, per-motion kinetic energies ``{(part, motion): J}`` of each column of `qdots` (nv, n)."""
     v = np.einsum("bin,nk->kbi", jacobians.translation, qdots)  # (n, nb, 3)

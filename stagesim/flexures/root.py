@@ -43,6 +43,7 @@ import numpy as np
 
 from stagesim.flexures.notch import notch_stiffness
 from stagesim.flexures.stiffness import DOF_NAMES
+from stagesim.smallmotion import skew
 
 __all__ = ["ROOT_FIT", "FIT_RANGE", "transport", "notch_root_compliance", "root_fit_extrapolated",
            "series_root_stiffness"]
@@ -65,9 +66,8 @@ def transport(d) -> np.ndarray:
 
     A compliance D located at a point p contributes P(c - p) D P(c - p)^T at a point c.
     """
-    x, y, z = (float(v) for v in d)
     P = np.eye(6)
-    P[:3, 3:] = -np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    P[:3, 3:] = -skew(d)
     return P
 
 
