@@ -292,15 +292,20 @@ LAYOUTS = {f.__name__: f for f in (committed, front, front_tab, front_tab_long, 
                                     strut_long_mid_guided_ys, strut_long_thin_mid_guided)}
 
 
-def study(name: str, parts: str, data: dict | None = None, parameters: dict | None = None) -> dict:
-    """The predicted numbers of one layout with `parts` ``"rigid"`` or ``"elastic"`` (module notes), built
-    from the committed design file's data (or `data`, such data edited); `parameters` are set after the
-    layout is applied (values of its own parameters, e.g. ``t_link``)."""
+def layout_data(name: str, parts: str, data: dict | None = None, parameters: dict | None = None) -> dict:
+    """Design data of layout `name` with `parts` ``"rigid"`` or ``"elastic"``, built from the committed design
+    file's data (or `data`, such data edited); `parameters` are set after the layout is applied (values of
+    its own parameters, e.g. ``t_link``)."""
     base = copy.deepcopy(data) if data is not None else tomllib.loads(DESIGN_FILE.read_text())
     d = _model_settings(LAYOUTS[name](base))
     d["parameters"].update(parameters or {})
     set_value(d, "simulation.parts", parts)
-    stage = build_stage(design_from_dict(d))
+    return d
+
+
+def study(name: str, parts: str, data: dict | None = None, parameters: dict | None = None) -> dict:
+    """The predicted numbers of one layout (module notes); arguments as :func:`layout_data`."""
+    stage = build_stage(design_from_dict(layout_data(name, parts, data, parameters)))
     modal = compute_modes(stage.model, stage.linear, 16)
     mx, my = in_plane_stage_mode(modal, "x"), in_plane_stage_mode(modal, "y")
     x = compute_statics(stage).axes["x"]
@@ -438,9 +443,7 @@ def amplification_losses(name: str = "strut_long_thin_mid_guided", parameters: d
     from stagesim.stage import Stage
 
     def data(parts: str, rigid_lever: bool = False) -> dict:
-        d = _model_settings(LAYOUTS[name](tomllib.loads(DESIGN_FILE.read_text())))
-        d["parameters"].update(parameters or {})
-        set_value(d, "simulation.parts", parts)
+        d = layout_data(name, parts, parameters=parameters)
         if rigid_lever:
             _item(_template(d)["parts"], "lever")["elastic"] = False
         return d
@@ -481,6 +484,14 @@ def table(results: dict) -> str:
     return "\n".join(rows)
 
 
+def _load(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def _save(path: Path, results: dict) -> None:
+    path.write_text(json.dumps(results, indent=1) + "\n")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=",".join(LAYOUTS), help="layouts, comma-separated")
@@ -499,21 +510,21 @@ def main(argv=None) -> int:
                              "into the results file under 'refit')")
     args = parser.parse_args(argv)
     if args.losses:
-        results = json.loads(args.json.read_text())
+        results = _load(args.json)
         results["refit_losses"] = amplification_losses(parameters=refit_parameters(results["refit"]["best"]["x"]))
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
+        _save(args.json, results)
         print(json.dumps(results["refit_losses"], indent=1))
         return 0
     if args.mesh_check:
         print(json.dumps(mesh_sensitivity(), indent=1))
         return 0
     if args.refit:
-        results = json.loads(args.json.read_text()) if args.json.exists() else {}
+        results = _load(args.json)
         results["refit"] = refit(progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
+        _save(args.json, results)
         print(json.dumps(results["refit"]["best"], indent=1))
         return 0
-    results = json.loads(args.json.read_text()) if args.json.exists() else {}
+    results = _load(args.json)
     for name in args.only.split(","):
         if name not in LAYOUTS:
             print(f"--only: unknown layout {name!r} (known: {', '.join(LAYOUTS)})", file=sys.stderr)
@@ -524,12 +535,12 @@ def main(argv=None) -> int:
             key = f"elastic_refined_{args.refined:g}"
             results.setdefault(name, {})[key] = study(name, "elastic", d)
             print(f"{name} {key}: {json.dumps(results[name][key])}", file=sys.stderr, flush=True)
-            args.json.write_text(json.dumps(results, indent=1) + "\n")
+            _save(args.json, results)
             continue
         for parts in args.parts.split(","):
             results.setdefault(name, {})[parts] = study(name, parts)
             print(f"{name} {parts}: {json.dumps(results[name][parts])}", file=sys.stderr, flush=True)
-            args.json.write_text(json.dumps(results, indent=1) + "\n")
+            _save(args.json, results)
     print(table({n: results[n] for n in LAYOUTS if n in results}))
     return 0
 
