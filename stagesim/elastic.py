@@ -145,7 +145,7 @@ def is_elastic(layout: Layout, part) -> bool:
 
 def part_mesh(refinement: float = 1.0) -> MeshSettings:
     """The condensation mesh: :data:`PART_MESH`, refined by `refinement` (``simulation.part_mesh_refinement``)."""
-    return PART_MESH if refinement == 1.0 else PART_MESH.refined(refinement)
+    return PART_MESH.refined(refinement)
 
 
 def _condensed(part: str, nodes, profile, cache_dir, kinds: dict, mesh: MeshSettings) -> tuple[np.ndarray, np.ndarray,
