@@ -338,6 +338,24 @@ def test_bad_configuration_is_a_compile_error_with_the_reason(config, expected):
     assert expected in plugins.last_error("flexure")
 
 
+@pytest.mark.parametrize("delta, accepted", [(0.0, True), (1e-11, True), (1e-6, False)])
+def test_semidefinite_test_has_the_documented_tolerance(delta, accepted):
+    # J - delta (I - J/6), J the 6 x 6 matrix of ones: eigenvalues 6 and -delta (five times), diagonal
+    # 1 - 5 delta / 6, so the normalised matrix's smallest eigenvalue is -delta / (1 - 5 delta / 6). The
+    # plugin accepts down to -1e-9 (README.md of the plugin): a singular stiffness (delta = 0) and
+    # round-off below the tolerance compile, a clearly indefinite one does not.
+    J = np.ones((6, 6))
+    K = J - delta * (np.eye(6) - J / 6.0)
+    xml = two_body_xml().replace(f'<config key="stiffness" value="{K_DIAG}"/>',
+                                 f'<config key="stiffness" value="{format_matrix(K)}"/>')
+    if accepted:
+        assert np.allclose(model_elements(mujoco.MjModel.from_xml_string(xml))[0].stiffness, K, rtol=0, atol=1e-15)
+    else:
+        with pytest.raises(ValueError, match="plugin"):
+            mujoco.MjModel.from_xml_string(xml)
+        assert "smallest eigenvalue of the normalised matrix -1e-06" in plugins.last_error("flexure")
+
+
 def test_unknown_key_is_a_compile_error():
     with pytest.raises(ValueError, match="stiffnes"):
         mujoco.MjModel.from_xml_string(two_body_xml(extra_config='<config key="stiffnes" value="1"/>'))

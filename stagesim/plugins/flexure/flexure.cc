@@ -117,6 +117,31 @@ double MinEigenvalue(std::vector<double> a, int n) {
   return lo;
 }
 
+// Tolerance of the positive-semidefinite test on the unit-diagonal normalised matrix: its smallest
+// eigenvalue may be down to -kPsdTolerance (round-off of a singular, e.g. condensed, stiffness).
+constexpr double kPsdTolerance = 1e-9;
+
+// Whether a + shift I (symmetric n x n) has a Cholesky factor, i.e. is positive definite: with a of unit
+// (or zero) diagonal this is lambda_min(a) > -shift. Cholesky is backward stable (the computed factor is
+// exact for a + E, |E| ~ n u |a|, far below the shift), so the test is reliable, and at n^3/3 operations
+// it is some 100 times cheaper than Jacobi rotations for a condensed part's 54 x 54 matrix.
+bool ShiftedCholeskySucceeds(std::vector<double> a, int n, double shift) {
+  for (int i = 0; i < n; ++i) a[i * n + i] += shift;
+  for (int j = 0; j < n; ++j) {
+    double djj = a[j * n + j];
+    for (int k = 0; k < j; ++k) djj -= a[j * n + k] * a[j * n + k];
+    if (!(djj > 0.0)) return false;
+    const double ljj = std::sqrt(djj);
+    a[j * n + j] = ljj;
+    for (int i = j + 1; i < n; ++i) {
+      double s = a[i * n + j];
+      for (int k = 0; k < j; ++k) s -= a[i * n + k] * a[j * n + k];
+      a[i * n + j] = s / ljj;
+    }
+  }
+  return true;
+}
+
 // Reads an n x n symmetric PSD matrix from n / n(n+1)/2 / n^2 numbers; false (after a warning) if
 // invalid. An absent key gives zero when `required` is false.
 bool ReadMatrix(ConfigReader& c, const char* key, const char* unit, bool required, int n,
@@ -190,8 +215,10 @@ bool ReadMatrix(ConfigReader& c, const char* key, const char* unit, bool require
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) normalised[i * n + j] = out[i * n + j] * scale[i] * scale[j];
   }
+  if (ShiftedCholeskySucceeds(normalised, n, kPsdTolerance)) return true;
+  // Not positive semidefinite: the (slower) eigenvalue only to say by how much.
   const double lo = MinEigenvalue(normalised, n);
-  if (lo < -1e-9) {
+  if (lo < -kPsdTolerance) {
     char what[128];
     std::snprintf(what, sizeof(what),
                   "is not positive semidefinite (smallest eigenvalue of the normalised matrix %.3g)", lo);
