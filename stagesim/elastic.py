@@ -47,7 +47,7 @@ from stagesim.fea.cache import cache_key, cache_root, load_entry, store_entry
 from stagesim.fea.condense import condensed_part_stiffness
 from stagesim.fea.mesh import MeshSettings
 from stagesim.fea.model import FeaSettings
-from stagesim.fea.profile import check_profile, plate_profile
+from stagesim.fea.profile import check_profile, material_regions, plate_profile
 from stagesim.layout import Layout
 
 __all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "PART_MESH", "part_mesh",
@@ -148,21 +148,25 @@ def part_mesh(refinement: float = 1.0) -> MeshSettings:
     return PART_MESH.refined(refinement)
 
 
-def _condensed(part: str, nodes, profile, cache_dir, kinds: dict, mesh: MeshSettings) -> tuple[np.ndarray, np.ndarray,
-                                                                                                np.ndarray]:
+def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, mesh: MeshSettings,
+               profile: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     settings = FeaSettings(analysis="3d", mesh=mesh)
     attachments = {n.name: n.point for n in nodes}
     coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
-    regions = [r for r in profile.regions if (r.role == "part" and r.owner == part) or
-               (r.role == "flexure" and r.owner in attachments)]
-    key = cache_key("part-condensed", tuple(regions), profile.material, profile.thickness, settings,
+    mine = [r for r in regions if (r.role == "part" and r.owner == part) or
+            (r.role == "flexure" and r.owner in attachments)]
+    material = layout.design.material.resolve()
+    key = cache_key("part-condensed", tuple(mine), material, float(layout.design.plate_thickness), settings,
                     tuple(attachments.items()), tuple(coupling.items()))
     cached = load_entry(cache_dir, "part-condensed", key)
     if cached is not None:
         return cached
-    # Only what is meshed needs the plate checks; a cached entry was checked when it was computed.
-    check_profile(profile)
-    result = condensed_part_stiffness(profile, part, attachments, settings, coupling=coupling)
+    # Only what is meshed needs the full profile and its checks; a cached entry was checked when it was
+    # computed. `profile` holds the profile once built, for the layout's other parts.
+    if "profile" not in profile:
+        profile["profile"] = plate_profile(layout, check=False)
+        check_profile(profile["profile"])
+    result = condensed_part_stiffness(profile["profile"], part, attachments, settings, coupling=coupling)
     entry = (result.K, result.mean_motion, result.centre)
     store_entry(cache_dir, "part-condensed", key, entry)
     return entry
@@ -177,13 +181,13 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     candidates = [p for p in layout.parts if is_elastic(layout, p)]
     if not candidates:
         return {}
-    profile = plate_profile(layout, check=False)
+    regions = material_regions(layout)
     cache_dir = cache_folder() if cache_dir is None else cache_dir
     kinds = {f.name: f.kind for f in layout.flexures}
     mesh = part_mesh(layout.design.simulation.part_mesh_refinement)
-    out = {}
+    out, profile = {}, {}
     for part in candidates:
         nodes = part_nodes(layout, part.name)
-        K, A, centre = _condensed(part.name, nodes, profile, cache_dir, kinds, mesh)
+        K, A, centre = _condensed(part.name, nodes, layout, regions, cache_dir, kinds, mesh, profile)
         out[part.name] = ElasticPart(part.name, nodes, K, A, tuple(float(v) for v in centre))
     return out

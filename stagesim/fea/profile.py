@@ -47,6 +47,7 @@ __all__ = [
     "StackSpring",
     "PlateProfile",
     "plate_profile",
+    "material_regions",
     "check_profile",
     "CONNECT_TOLERANCE",
     "PLATE_TOLERANCE",
@@ -415,6 +416,14 @@ def _flexure_regions(layout: Layout):
             regions.append(Region(f.name if len(plate) == 1 else f"{f.name}[{i}]", "flexure", f.name, f.key,
                                   _outline(s)))
     return regions
+
+
+def material_regions(layout: Layout) -> tuple[Region, ...]:
+    """The regions of the parts and the flexures (roles ``part``, ``pad``, ``flexure``): those of
+    :func:`plate_profile` without the frame anchors, which only the full profile needs (finding them
+    unites every region's polygon, the costly step); what an elastic part's cache key is made of."""
+    parts, _, _ = _part_regions(layout, layout.design.material.resolve().density)
+    return tuple(parts) + tuple(_flexure_regions(layout))
 
 
 def plate_profile(layout: Layout, check: bool = True) -> PlateProfile:
