@@ -126,39 +126,58 @@ def mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechani
     nb, nn = len(bodies), len(nodes)
     nz = 6 * (nb + nn)
 
-    def side(part: str, link: str, point) -> np.ndarray:
-        B = np.zeros((6, nz))
+    def side(part: str, link: str, point) -> list:
+        """The side's motion x over (eta, xi) as (column offset, 6x6 block) terms (none on the frame)."""
         if part == FRAME:
-            return B
+            return []
         if part in elastic:
-            k = 6 * (nb + node_index[(part, link)])
-            B[:, k:k + 6] = np.eye(6)
-        else:
-            k = 6 * index[part]
-            B[:, k:k + 6] = shift(np.asarray(point) - np.asarray(origins[part]))
+            return [(6 * (nb + node_index[(part, link)]), np.eye(6))]
+        return [(6 * index[part], shift(np.asarray(point) - np.asarray(origins[part])))]
+
+    def deformation(flex: Flexure, link: str, point) -> list:
+        """e = x_child - x_parent as (column offset, block, sign) terms: B has at most two blocks."""
+        return ([(k, T, 1.0) for k, T in side(flex.child, link, point)] +
+                [(k, T, -1.0) for k, T in side(flex.parent, link, point)])
+
+    def dense(terms) -> np.ndarray:
+        B = np.zeros((6, nz))
+        for k, T, sign in terms:
+            B[:, k:k + 6] += sign * T
         return B
 
     H = np.zeros((nz, nz))
+
+    def add(terms, Kw: np.ndarray) -> None:
+        # H += B^T Kw B, block by block (B is 6 x nz with two nonzero blocks).
+        for ka, Ta, sa in terms:
+            left = (sa * Ta.T) @ Kw
+            for kb, Tb, sb in terms:
+                H[ka:ka + 6, kb:kb + 6] += sb * (left @ Tb)
+
     maps = {}
     for flex in layout.flexures:
         links = flex.links()
-        force = np.zeros((6, nz))  # sum_i P_i^T K_i e_i
         ends = root_ends(flex, elastic)
         if any(ends):
             # A notch on an elastic part: its root zones in series; the map gives the notch's own
             # deformation (the flexure equations' stresses), C_f K e of the end-to-end motion e.
             (name, point, _), = links
-            B = side(flex.child, name, point) - side(flex.parent, name, point)
+            terms = deformation(flex, name, point)
             Kw = notch_with_roots(flex, layout.design, ends)
-            H += B.T @ Kw @ B
-            maps[flex.name] = np.linalg.solve(world_stiffness(flex), Kw @ B)
+            add(terms, Kw)
+            maps[flex.name] = np.linalg.solve(world_stiffness(flex), Kw @ dense(terms))
             continue
+        force = np.zeros((6, nz))  # sum_i P_i^T K_i e_i
         for name, point, k in links:
-            B = side(flex.child, name, point) - side(flex.parent, name, point)
+            terms = deformation(flex, name, point)
             Kw = world_stiffness(flex, k)
-            H += B.T @ Kw @ B
-            force += shift(np.asarray(point) - np.asarray(flex.centre)).T @ Kw @ B
-        maps[flex.name] = B if len(links) == 1 else np.linalg.solve(world_stiffness(flex), force)
+            add(terms, Kw)
+            if len(links) == 1:
+                maps[flex.name] = dense(terms)
+            else:
+                force += shift(np.asarray(point) - np.asarray(flex.centre)).T @ Kw @ dense(terms)
+        if len(links) > 1:
+            maps[flex.name] = np.linalg.solve(world_stiffness(flex), force)
     for part, ep in elastic.items():
         k = 6 * (nb + node_index[(part, ep.nodes[0].name)])
         H[k:k + 6 * len(ep.nodes), k:k + 6 * len(ep.nodes)] += ep.stiffness

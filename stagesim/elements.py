@@ -247,16 +247,18 @@ def _element_slot() -> int:
     return _SLOT_CACHE["slot"]
 
 
-def model_elements(model: mujoco.MjModel) -> tuple[ModelElement, ...]:
-    """Every ``stagesim.flexure`` element of a compiled model, with its configuration."""
+def model_elements(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> tuple[ModelElement, ...]:
+    """Every ``stagesim.flexure`` element of a compiled model, with its configuration; `data`, if given,
+    holds the kinematics at qpos0 (the reference configuration; made here otherwise)."""
     if model.nplugin == 0:
         return ()
     slot = _element_slot()
     instances = [i for i in range(model.nplugin) if int(model.plugin[i]) == slot]
     if not instances:
         return ()
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)  # at qpos0: the reference configuration
+    if data is None:
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)  # at qpos0: the reference configuration
     out = []
     for instance in instances:
         site1, site2, stiffness, damping = _instance_config(model, instance)

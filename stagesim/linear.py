@@ -15,7 +15,7 @@ null-space basis T of J (q = T x), giving the reduced matrices T^T M T, T^T K T,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -45,6 +45,11 @@ class LinearSystem:
     joint_damping : (nv,) float
         The joints' own dampers (MuJoCo ``dof_damping``, integrated implicitly by ``Euler``), the part of
         `damping` that is diagonal by construction [N s/m, N m s/rad].
+    reference : mujoco.MjData or None
+        The model's data at qpos0 after ``mj_forward`` (the configuration the matrices are taken at),
+        for the analyses that need its kinematics (Jacobians, site frames): read it, never step or
+        change it. Making an MjData costs about a millisecond, more with a condensed part's element,
+        whose init parses its matrix; the statics and modes of one evaluation share this one.
     """
 
     mass: np.ndarray
@@ -54,6 +59,7 @@ class LinearSystem:
     actuation: np.ndarray
     constraint_jacobian: np.ndarray
     joint_damping: np.ndarray
+    reference: mujoco.MjData | None = field(default=None, repr=False, compare=False)
 
     def reduce(self, matrix: np.ndarray) -> np.ndarray:
         """T^T A T."""
@@ -160,10 +166,10 @@ def linear_system(model: mujoco.MjModel) -> LinearSystem:
             raise AnalysisError(f"actuator {a} does not act on a joint")
         dof = model.jnt_dofadr[model.actuator_trnid[a, 0]]
         B[dof, a] = model.actuator_gear[a, 0]
-    for element in model_elements(model):
+    for element in model_elements(model, data):
         Je = element_jacobian(model, data, element)
         K += Je.T @ element.stiffness @ Je
         C += Je.T @ element.damping @ Je
     J = weld_jacobian(model, data)
     T = null_space(J) if J.shape[0] else np.eye(model.nv)
-    return LinearSystem(M, K, C, T, B, J, joint_damping)
+    return LinearSystem(M, K, C, T, B, J, joint_damping, data)

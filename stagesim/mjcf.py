@@ -524,17 +524,20 @@ def layout_mechanism(layout: Layout, ghosts: dict | None = None) -> Mechanism:
     return Mechanism(tuple(axes), roles, dict(ghosts or {}))
 
 
-def flexure_deformation_rows(model: mujoco.MjModel, info: ModelInfo, layout: Layout) -> dict[str, np.ndarray]:
+def flexure_deformation_rows(model: mujoco.MjModel, info: ModelInfo, layout: Layout,
+                             data: mujoco.MjData | None = None) -> dict[str, np.ndarray]:
     """(6, nv) map from joint displacement to each flexure's deformation in its own frame, by name.
 
     The motion of the flexure's child side relative to its parent side at its centre: from the two
     parts' motions (:func:`stagesim.linear.relative_motion_map`), whichever formulation carries the
     flexure; with elastic parts, from the bodies' motions through the condensed node motions
-    (:class:`stagesim.condensed.MechanismStiffness`).
+    (:class:`stagesim.condensed.MechanismStiffness`). `data`, if given, holds the kinematics at qpos0
+    (e.g. :attr:`stagesim.linear.LinearSystem.reference`; made here otherwise).
     """
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
+    if data is None:
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
     ms = info.stiffness
     if ms is None:
         return {flex.name: relative_motion_map(model, data, flex.parent, flex.child, flex.centre, flex.axes)

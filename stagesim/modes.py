@@ -185,9 +185,11 @@ def compute_modes(model: mujoco.MjModel, linear: LinearSystem, n: int = 10) -> M
         raise InputError("n", f"{n} modes requested; the model has {ndof} independent DOF (1 .. {ndof})")
     w2, x = scipy.linalg.eigh(Kr, Mr, subset_by_index=[0, n - 1])
     mechanism = model_mechanism(model)
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
+    data = linear.reference
+    if data is None:
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
     shapes = linear.basis @ x
     jacobians = body_jacobians(model, data, mechanism)
     energies = kinetic_energies(model, jacobians, shapes)

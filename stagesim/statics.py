@@ -102,7 +102,7 @@ def flexure_deformation_maps(stage: Stage) -> dict[str, np.ndarray]:
     """(6, nv) map from joint displacement to each flexure's deformation in its own frame, by name
     (:func:`stagesim.mjcf.flexure_deformation_rows`): whichever formulation carries the flexure, and
     whether its parts are rigid or elastic."""
-    return flexure_deformation_rows(stage.model, stage.info, stage.layout)
+    return flexure_deformation_rows(stage.model, stage.info, stage.layout, stage.linear.reference)
 
 
 def flexure_stresses(stage: Stage, q: np.ndarray, maps: dict | None = None) -> dict:
@@ -142,8 +142,10 @@ def compute_statics(stage: Stage) -> StaticsResult:
     if stage.design is None or stage.layout is None:
         raise AnalysisError("statics needs a design file (stresses and stack data are not in MJCF)")
     model, lin, design = stage.model, stage.linear, stage.design
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
+    data = lin.reference
+    if data is None:
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
     sensors = {a.name: site_displacement_map(model, data, a.site, a.direction) for a in stage.axes}
     results, cases = {}, []
     for axis in stage.axes:

@@ -357,6 +357,9 @@ def rotation_stiffness(model: str, E: float, b: float, R: float, t: float, nu: f
     return func(E, b, R, t, nu)
 
 
+# A pure function of floats, called for every notch of every built model (and again for the root zones of
+# elastic parts): cached, so that the variants of a sweep recompute only the notches they change.
+@functools.lru_cache(maxsize=4096)
 def notch_stiffness(
     E: float, nu: float, b: float, R: float, t: float, model: str = DEFAULT_ROTATION_MODEL
 ) -> FlexureStiffness:
