@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 #: Configuration keys of the plugin, in the order of its attribute table.
-ELEMENT_KEYS = ("site1", "site2", "stiffness", "damping")
+ELEMENT_KEYS = ("site1", "site2", "stiffness", "damping", "damping_beta")
 
 
 @dataclass(frozen=True)
@@ -160,9 +160,9 @@ def format_matrix(matrix: np.ndarray) -> str:
 
 def parse_matrix(text: str, n: int = 6) -> np.ndarray:
     """Inverse of :func:`format_matrix` for an n x n matrix (also n^2 numbers, row-major); zeros if empty."""
-    values = [float(v) for v in text.split()]
+    values = np.array(text.split(), dtype=float)  # correctly rounded, as float(): the same doubles
     out = np.zeros((n, n))
-    if not values:
+    if not values.size:
         return out
     if len(values) == n:
         return np.diag(values)
@@ -261,7 +261,7 @@ def model_elements(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> 
         mujoco.mj_kinematics(model, data)  # at qpos0: the reference configuration
     out = []
     for instance in instances:
-        site1, site2, stiffness, damping = _instance_config(model, instance)
+        site1, site2, stiffness, damping, beta = _instance_config(model, instance)
         s1 = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in site1.split())
         s2 = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in site2.split())
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_PLUGIN, instance) or f"#{instance}"
@@ -272,7 +272,9 @@ def model_elements(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> 
             d0.append(R1.T @ (data.site_xpos[b] - data.site_xpos[a]))
             q0.append(R1.T @ R2)
         n = 6 * len(s1)
-        out.append(ModelElement(name, s1, s2, parse_matrix(stiffness, n), parse_matrix(damping, n),
+        K = parse_matrix(stiffness, n)
+        C = float(beta) * K if beta.strip() else parse_matrix(damping, n)
+        out.append(ModelElement(name, s1, s2, K, C,
                                 np.array(d0), np.array(q0)))
     return tuple(out)
 

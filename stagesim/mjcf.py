@@ -459,7 +459,7 @@ def build_spec(layout: Layout, visual: bool = True, elastic: dict | None = None,
         anchor = bodies[FRAME].add_body(name=f"{MECHANISM_ELEMENT}_element", pos=[0.0, 0.0, 0.0])
         anchor.plugin = p
         p.config = {"site1": " ".join(firsts), "site2": " ".join(seconds), "stiffness": format_matrix(stiffness.K),
-                    "damping": format_matrix(beta * stiffness.K)}
+                    "damping_beta": repr(float(beta))}
 
     # Flexure material as visual geoms on the parent side, and a marker site at its centre (visual models
     # only: no analysis reads them).

@@ -320,6 +320,9 @@ def test_matrix_text_round_trip():
      "not positive semidefinite"),
     ({"stiffness": " ".join(str(float(v)) for v in np.eye(6).ravel() + np.eye(6, k=1).ravel())}, "not symmetric"),
     ({"damping": "1 1 1 -1 1 1"}, "'damping'"),
+    ({"damping_beta": "-1e-6"}, "'damping_beta' = '-9.9999999999999995e-07' [s] must be >= 0"),
+    ({"damping_beta": "1e-6", "damping": "1 1 1 1 1 1"}, "'damping_beta' = '1e-6' [s] and 'damping' are both given"),
+    ({"damping_beta": "fast"}, "'damping_beta' = 'fast' [s] must be a finite number"),
     ({"site2": "nowhere"}, "'site2' = 'nowhere' [name] is not a site of the model"),
     ({"site2": "s1b"}, "same body as its site1"),
     ({"site2": "s2 s1b"}, "lists 2 sites, site1 lists 1"),
@@ -354,6 +357,26 @@ def test_semidefinite_test_has_the_documented_tolerance(delta, accepted):
         with pytest.raises(ValueError, match="plugin"):
             mujoco.MjModel.from_xml_string(xml)
         assert "smallest eigenvalue of the normalised matrix -1e-06" in plugins.last_error("flexure")
+
+
+def test_stiffness_proportional_damping_is_beta_times_the_stiffness():
+    # damping_beta: C = beta K in the plugin (README.md of the plugin), the same doubles as a damping
+    # matrix written out; the linear model and the plugin's force agree on it.
+    K = np.diag([3e8, 1e7, 8e8, 120.0, 5400.0, 230.0]) + 0.0
+    K[0, 5] = K[5, 0] = 1e3
+    beta = 4.7e-7
+    by_beta = mujoco.MjModel.from_xml_string(two_body_xml(
+        stiffness=format_matrix(K), extra_config=f'<config key="damping_beta" value="{beta!r}"/>'))
+    by_matrix = mujoco.MjModel.from_xml_string(two_body_xml(stiffness=format_matrix(K),
+                                                            damping=format_matrix(beta * K)))
+    np.testing.assert_array_equal(model_elements(by_beta)[0].damping, beta * K)
+    forces = []
+    for model in (by_beta, by_matrix):
+        data = mujoco.MjData(model)
+        data.qvel[:] = np.linspace(-1e-3, 1e-3, model.nv)
+        forces.append(plugin_force(model, data))
+    np.testing.assert_array_equal(forces[0], forces[1])
+    assert np.any(forces[0] != 0.0)
 
 
 def test_unknown_key_is_a_compile_error():

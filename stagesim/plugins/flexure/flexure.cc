@@ -53,8 +53,9 @@ constexpr char kSite1[] = "site1";
 constexpr char kSite2[] = "site2";
 constexpr char kStiffness[] = "stiffness";
 constexpr char kDamping[] = "damping";
+constexpr char kDampingBeta[] = "damping_beta";
 
-const char* const kAttributes[] = {kSite1, kSite2, kStiffness, kDamping};
+const char* const kAttributes[] = {kSite1, kSite2, kStiffness, kDamping, kDampingBeta};
 
 constexpr char kUnit[] = "N/m, N/rad, N m/rad (per component)";
 constexpr char kDampingUnit[] = "N s/m, N s/rad, N m s/rad (per component)";
@@ -312,6 +313,21 @@ bool Configure(const mjModel* m, int instance, Element* e) {
   e->n = 6 * static_cast<int>(e->pairs.size());
   if (!ReadMatrix(c, kStiffness, kUnit, true, e->n, &e->K)) return false;
   if (!ReadMatrix(c, kDamping, kDampingUnit, false, e->n, &e->C)) return false;
+  // Stiffness-proportional damping C = beta K: one number instead of a second matrix (a condensed
+  // part's element has 1485 of them in each, written and parsed as text at every compile).
+  const double beta = c.Real(kDampingBeta, NAN, "s");  // NaN: absent (a given value must be finite)
+  if (!c.ok()) return false;
+  if (!std::isnan(beta)) {
+    if (beta < 0.0) {
+      c.FailNumber(kDampingBeta, beta, "s", "must be >= 0 (C = damping_beta K)");
+      return false;
+    }
+    if (!c.String(kDamping).empty()) {
+      c.Fail(kDampingBeta, c.String(kDampingBeta).c_str(), "s", "and 'damping' are both given: set one of them");
+      return false;
+    }
+    for (size_t i = 0; i < e->K.size(); ++i) e->C[i] = beta * e->K[i];
+  }
   e->diagonal = IsDiagonal(e->K, e->n) && IsDiagonal(e->C, e->n);
   for (double v : e->C) e->damped = e->damped || v != 0.0;
   return true;
