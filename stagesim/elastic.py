@@ -148,6 +148,12 @@ def part_mesh(refinement: float = 1.0) -> MeshSettings:
     return PART_MESH.refined(refinement)
 
 
+#: Condensations already read or computed in this process, by (cache folder, key): the variants of a
+#: sweep re-use every part they do not change, without reading its entry again. Bounded (oldest out).
+_LOADED: dict[tuple[str, str], tuple] = {}
+_LOADED_MAX = 256
+
+
 def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, mesh: MeshSettings,
                profile: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     settings = FeaSettings(analysis="3d", mesh=mesh)
@@ -158,9 +164,12 @@ def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict
     material = layout.design.material.resolve()
     key = cache_key("part-condensed", tuple(mine), material, float(layout.design.plate_thickness), settings,
                     tuple(attachments.items()), tuple(coupling.items()))
+    memo = (str(cache_dir), key)
+    if memo in _LOADED:
+        return _LOADED[memo]
     cached = load_entry(cache_dir, "part-condensed", key)
     if cached is not None:
-        return cached
+        return _remember(memo, cached)
     # Only what is meshed needs the full profile and its checks; a cached entry was checked when it was
     # computed. `profile` holds the profile once built, for the layout's other parts.
     if "profile" not in profile:
@@ -169,6 +178,16 @@ def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict
     result = condensed_part_stiffness(profile["profile"], part, attachments, settings, coupling=coupling)
     entry = (result.K, result.mean_motion, result.centre)
     store_entry(cache_dir, "part-condensed", key, entry)
+    return _remember(memo, entry)
+
+
+def _remember(memo: tuple[str, str], entry: tuple) -> tuple:
+    for array in entry:
+        if isinstance(array, np.ndarray):
+            array.flags.writeable = False  # shared by every model built from it
+    if len(_LOADED) >= _LOADED_MAX:
+        del _LOADED[next(iter(_LOADED))]
+    _LOADED[memo] = entry
     return entry
 
 

@@ -341,11 +341,12 @@ def _outline(solid) -> tuple[tuple[float, float], ...]:
     return tuple((float(x), float(y)) for x, y in solid.outline)
 
 
-def _part_regions(layout: Layout, rho: float):
-    """Regions, lumped masses and pads of the parts."""
+def _part_regions(layout: Layout, rho: float, masses: bool = True):
+    """Regions, lumped masses and pads of the parts (``masses=False``: the regions only; the masses and
+    the pads' mass properties are left empty)."""
     b = layout.design.plate_thickness
     stacks = {s.tip: s for s in layout.stacks}
-    regions, masses, pads = [], [], []
+    regions, lumped, pads = [], [], []
     for part in layout.parts:
         plate = [s for s in part.solids if _in_plate(s, b)]
         if part.mass is not None or (not plate and part.lumped):
@@ -358,6 +359,8 @@ def _part_regions(layout: Layout, rho: float):
             name = part.name
             regions.append(Region(name, "pad", part.name, part.key,
                                   tuple((float(x), float(y)) for x, y in outline.exterior.coords[:-1])))
+            if not masses:
+                continue
             pieces = []
             if part.mass is not None and part.mass > 0.0:
                 geo = mass_properties(part.solids, 1.0)
@@ -376,6 +379,8 @@ def _part_regions(layout: Layout, rho: float):
         for i, s in enumerate(plate):
             regions.append(Region(part.name if len(plate) == 1 else f"{part.name}[{i}]", "part", part.name, part.key,
                                   _outline(s)))
+        if not masses:
+            continue
         footprint = unary_union([Polygon(s.outline) for s in plate])
         for s in part.solids:
             if _in_plate(s, b):
@@ -385,7 +390,7 @@ def _part_regions(layout: Layout, rho: float):
             if clip.area <= 0.0 or clip.geom_type != "Polygon":
                 raise DesignError(part.key, f"a solid of part {part.name!r} outside the plate does not sit on "
                                             "the part's plate material (nothing to attach its mass to)")
-            masses.append(LumpedMass(part.name, mp.mass, _tuple3(mp.com), _tuple33(mp.inertia),
+            lumped.append(LumpedMass(part.name, mp.mass, _tuple3(mp.com), _tuple33(mp.inertia),
                                      tuple((float(x), float(y)) for x, y in clip.exterior.coords[:-1])))
         for solid, mass in part.lumped:
             # A mass the part carries (a stack's moving end pressing on it): attached over the part's face it
@@ -393,9 +398,9 @@ def _part_regions(layout: Layout, rho: float):
             geo = mass_properties([solid], 1.0)
             clip = Polygon(solid.outline).buffer(1e-9).intersection(footprint)
             patch = clip if clip.area > 0.0 and clip.geom_type == "Polygon" else footprint
-            masses.append(LumpedMass(part.name, float(mass), _tuple3(geo.com), _tuple33(geo.inertia * mass / geo.mass),
+            lumped.append(LumpedMass(part.name, float(mass), _tuple3(geo.com), _tuple33(geo.inertia * mass / geo.mass),
                                      tuple((float(x), float(y)) for x, y in patch.exterior.coords[:-1])))
-    return regions, masses, pads
+    return regions, lumped, pads
 
 
 def _flexure_regions(layout: Layout):
@@ -422,8 +427,8 @@ def material_regions(layout: Layout) -> tuple[Region, ...]:
     """The regions of the parts and the flexures (roles ``part``, ``pad``, ``flexure``): those of
     :func:`plate_profile` without the frame anchors, which only the full profile needs (finding them
     unites every region's polygon, the costly step); what an elastic part's cache key is made of."""
-    parts, _, _ = _part_regions(layout, layout.design.material.resolve().density)
-    return tuple(parts) + tuple(_flexure_regions(layout))
+    return tuple(_part_regions(layout, layout.design.material.resolve().density, masses=False)[0]) + tuple(
+        _flexure_regions(layout))
 
 
 def plate_profile(layout: Layout, check: bool = True) -> PlateProfile:
