@@ -150,7 +150,7 @@ def part_mesh(refinement: float = 1.0) -> MeshSettings:
 
 #: Condensations already read or computed in this process, by (cache folder, key): the variants of a
 #: sweep re-use every part they do not change, without reading its entry again. Bounded (oldest out).
-_LOADED: dict[tuple[str, str], tuple] = {}
+_LOADED: dict[tuple[str, tuple], tuple] = {}
 _LOADED_MAX = 256
 
 
@@ -162,11 +162,14 @@ def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict
     mine = [r for r in regions if (r.role == "part" and r.owner == part) or
             (r.role == "flexure" and r.owner in attachments)]
     material = layout.design.material.resolve()
-    key = cache_key("part-condensed", tuple(mine), material, float(layout.design.plate_thickness), settings,
-                    tuple(attachments.items()), tuple(coupling.items()))
-    memo = (str(cache_dir), key)
+    content = (tuple(mine), material, float(layout.design.plate_thickness), settings, tuple(attachments.items()),
+               tuple(coupling.items()))
+    # In memory the content itself is the key (frozen dataclasses and tuples of floats: hashed in
+    # microseconds); on disk its digest.
+    memo = (str(cache_dir), content)
     if memo in _LOADED:
         return _LOADED[memo]
+    key = cache_key("part-condensed", *content)
     cached = load_entry(cache_dir, "part-condensed", key)
     if cached is not None:
         return _remember(memo, cached)
@@ -181,7 +184,7 @@ def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict
     return _remember(memo, entry)
 
 
-def _remember(memo: tuple[str, str], entry: tuple) -> tuple:
+def _remember(memo: tuple[str, tuple], entry: tuple) -> tuple:
     for array in entry:
         if isinstance(array, np.ndarray):
             array.flags.writeable = False  # shared by every model built from it

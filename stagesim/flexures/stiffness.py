@@ -10,7 +10,7 @@ compliant in-plane direction), z along its depth b (the plate normal).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,7 +41,7 @@ class FlexureStiffness:
 
     def as_array(self) -> np.ndarray:
         """(6,) float: stiffness in :data:`DOF_NAMES` order [N/m, N/m, N/m, N m/rad x3]."""
-        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
+        return np.array([self.x, self.y, self.z, self.rx, self.ry, self.rz], dtype=float)
 
     def parallel_pair(self, spacing: float) -> "FlexureStiffness":
         """Stiffness of two identical flexures side by side, at the pair's centroid.
