@@ -2,7 +2,7 @@
 
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
     python scripts/layout_study_yong2009.py --only NAME,... --refined FACTOR
-    python scripts/layout_study_yong2009.py --mesh-check | --refit | --losses
+    python scripts/layout_study_yong2009.py --mesh-check | --refit | --refit-stubby | --losses
 
 What it computes
 ----------------
@@ -286,10 +286,21 @@ def strut_long_thin_mid_guided(d: dict) -> dict:
     return d
 
 
+def strut_long_thin_mid_guided_input(d: dict) -> dict:
+    """``strut_long_thin_mid_guided`` with the input hinge's throat its own parameter ``t_input`` (equal to
+    ``t_hinge`` unless set: the same stage), so that the stubby refit can make the input notch axially stiff
+    without stiffening the pivot as much."""
+    d = strut_long_thin_mid_guided(d)
+    d["parameters"]["t_input"] = "t_hinge"
+    _item(_template(d)["flexures"], "input_hinge")["thickness"] = "t_input"
+    return d
+
+
 LAYOUTS = {f.__name__: f for f in (committed, front, front_tab, front_tab_long, front_tab_mid, front_tab_long_mid,
                                     front_tab_long_mid_y3, front_tab_long_mid_y6, slotted, front_mid_guided,
                                     front_tab_mid_guided, strut_mid, strut_mid_guided, strut_long_mid_guided,
-                                    strut_long_mid_guided_ys, strut_long_thin_mid_guided)}
+                                    strut_long_mid_guided_ys, strut_long_thin_mid_guided,
+                                    strut_long_thin_mid_guided_input)}
 
 
 def layout_data(name: str, parts: str, data: dict | None = None, parameters: dict | None = None) -> dict:
@@ -350,7 +361,7 @@ def mesh_sensitivity(name: str = "strut_long_mid_guided_ys") -> dict:
 
 
 #: The exploratory refit (:func:`refit`): free parameter, start, bounds. The notch throats are given as
-#: t / R, kept inside the range the root-zone fit covers (t/R 0.2-0.8, :mod:`stagesim.flexures.root`);
+#: t / R, kept inside the range the root-zone fit covered then (t/R 0.2-0.8, :mod:`stagesim.flexures.root`);
 #: the start is the committed file's dimensions and LINK_HINGE.
 REFIT_FREE = (
     ("lever_width", 26.298e-3, 10e-3, 50e-3),
@@ -367,12 +378,23 @@ REFIT_TARGETS = {"first_mode_x_hz": 2730.0, "travel_x_m": 25e-6, "stiffness_rati
 REFIT_COUPLING_DB = -36.0
 
 
-def refit_parameters(x) -> dict:
-    """Design parameters of a REFIT_FREE vector: t_hinge = hinge_ratio R, t_link = link_ratio R, the input
-    arm from the output arm at the paper's lever ratio 2.5."""
-    v = {name: float(value) for (name, *_), value in zip(REFIT_FREE, x)}
+#: The stubby refit (``--refit-stubby``): REFIT_FREE with the lever notches' t/R up to 1.6, the range of the
+#: root-zone fit since its stubby points (:data:`stagesim.flexures.root.FIT_RANGE`), and the input hinge's
+#: t/R free on its own (layout ``strut_long_thin_mid_guided_input``); started from the first refit's best.
+REFIT_FREE_STUBBY = tuple(("hinge_ratio", start, lo, 1.6) if name == "hinge_ratio" else (name, start, lo, hi)
+                          for name, start, lo, hi in REFIT_FREE) + (("input_ratio", 1.39 / 3.0, 0.2, 1.6),)
+REFIT_STUBBY_LAYOUT = "strut_long_thin_mid_guided_input"
+
+
+def refit_parameters(x, free=REFIT_FREE) -> dict:
+    """Design parameters of a vector of the free parameters `free` (REFIT_FREE or REFIT_FREE_STUBBY):
+    t_hinge = hinge_ratio R, t_link = link_ratio R, t_input = input_ratio R (stubby refit), the input arm
+    from the output arm at the paper's lever ratio 2.5."""
+    v = {name: float(value) for (name, *_), value in zip(free, x)}
     v["t_hinge"] = v.pop("hinge_ratio") * v["R_hinge"]
     v["t_link"] = v.pop("link_ratio") * v["R_hinge"]
+    if "input_ratio" in v:
+        v["t_input"] = v.pop("input_ratio") * v["R_hinge"]
     v["input_arm"] = v["output_arm"] / 2.5
     return v
 
@@ -381,14 +403,16 @@ class _Budget(Exception):
     """The refit's evaluation budget is spent."""
 
 
-def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None) -> dict:
+def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None, free=REFIT_FREE,
+          x0=None) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
     when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
 
     Returns the start and the best evaluated point (parameters and the numbers of :func:`study`), the
     number of evaluations (every model evaluation counts, the finite differences too: the fit stops when
-    `max_evaluations` are spent) and the optimiser's status (None when the budget ended it)."""
+    `max_evaluations` are spent) and the optimiser's status (None when the budget ended it). `free`: the
+    free parameters with their start and bounds; `x0`: another start (default: the starts in `free`)."""
     from scipy.optimize import least_squares
 
     from stagesim.exceptions import StagesimError
@@ -399,7 +423,7 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
         if len(evaluations) >= max_evaluations:
             raise _Budget
         try:
-            r = study(name, "elastic", parameters=refit_parameters(x))
+            r = study(name, "elastic", parameters=refit_parameters(x, free))
         except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
             evaluations.append({"x": list(map(float, x)), "error": str(err)})
             return np.full(len(REFIT_TARGETS) + 1, 10.0)
@@ -410,18 +434,21 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
             progress(evaluations[-1])
         return np.array(res)
 
-    x0 = np.array([f[1] for f in REFIT_FREE])
+    x0 = np.array([f[1] for f in free] if x0 is None else x0, dtype=float)
     try:
-        status = int(least_squares(residuals, x0, bounds=([f[2] for f in REFIT_FREE], [f[3] for f in REFIT_FREE]),
+        status = int(least_squares(residuals, x0, bounds=([f[2] for f in free], [f[3] for f in free]),
                                    x_scale=x0, diff_step=5e-3, xtol=1e-6, ftol=1e-8).status)
     except _Budget:
         status = None
     ok = [e for e in evaluations if "result" in e]
     best = min(ok, key=lambda e: e["cost"])
-    return {"layout": name, "start": {"parameters_m": refit_parameters(x0), **ok[0]},
-            "best": {"parameters_m": refit_parameters(best["x"]), **best},
+    bounds = {n: [lo, hi] for n, _, lo, hi in free}
+    at_bound = [n for (n, _, lo, hi), v in zip(free, best["x"]) if min(v - lo, hi - v) <= 1e-3 * (hi - lo)]
+    return {"layout": name, "start": {"parameters_m": refit_parameters(x0, free), **ok[0]},
+            "best": {"parameters_m": refit_parameters(best["x"], free), **best},
             "evaluations": len(evaluations), "status": status, "targets": REFIT_TARGETS,
-            "coupling_penalty_above_db": REFIT_COUPLING_DB}
+            "coupling_penalty_above_db": REFIT_COUPLING_DB, "free": [n for n, *_ in free], "bounds": bounds,
+            "at_bound": at_bound}
 
 
 #: The x axis' hinges whose in-plane stiffness (along and across) :func:`amplification_losses` raises, and
@@ -508,6 +535,9 @@ def main(argv=None) -> int:
     parser.add_argument("--refit", action="store_true",
                         help="only the exploratory refit of strut_long_thin_mid_guided (90 evaluations, 10-30 min; merged "
                              "into the results file under 'refit')")
+    parser.add_argument("--refit-stubby", action="store_true",
+                        help="only the stubby refit (REFIT_FREE_STUBBY, from the best of --refit; 90 evaluations; "
+                             "merged under 'refit_stubby')")
     args = parser.parse_args(argv)
     if args.losses:
         results = _load(args.json)
@@ -517,6 +547,15 @@ def main(argv=None) -> int:
         return 0
     if args.mesh_check:
         print(json.dumps(mesh_sensitivity(), indent=1))
+        return 0
+    if args.refit_stubby:
+        results = _load(args.json)
+        first = results["refit"]["best"]["x"]
+        start = list(first) + [first[[n for n, *_ in REFIT_FREE].index("hinge_ratio")]]
+        results["refit_stubby"] = refit(REFIT_STUBBY_LAYOUT, free=REFIT_FREE_STUBBY, x0=start,
+                                        progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
+        _save(args.json, results)
+        print(json.dumps(results["refit_stubby"]["best"], indent=1))
         return 0
     if args.refit:
         results = _load(args.json)

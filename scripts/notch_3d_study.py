@@ -113,6 +113,8 @@ BLOCK_WIDTHS_W = (1.0, 2.0)
 END_R = 1.0
 #: Blocks of the per-end root-face fit (fit_root_face), in (t + 2R): the width with the full (t/R, b/2R) cross.
 ROOT_FACE_WIDTH_W = 2.0
+#: t/R above which fit_root_face continues its power law with a second exponent (stubby notches).
+STUBBY_FROM = 0.8
 JSON_PATH = ROOT / "scripts" / "notch_3d_study.json"
 
 
@@ -456,10 +458,12 @@ def fit_root_face(data: dict, width_w: float = ROOT_FACE_WIDTH_W) -> dict:
     """Power-law fit of the per-end root compliance over the closed-form notch compliance, per DOF.
 
     ratio_i = D_i / C_closed,i = a_i (t/R)^p_i (b/2R)^q_i, least squares in log ratio over the same-material
-    points of blocks `width_w` (t + 2R) wide and 3R long (base mesh), C_closed from ``notch_stiffness``
-    (``paros_weisbord``); y is not fitted (its D is small and negative at every point: reported, and the
-    model takes 0, :mod:`stagesim.flexures.root`). Also: the largest fit error, and the change of D with
-    4 (t + 2R) wide blocks at the points run with both widths.
+    points with t/R <= STUBBY_FROM of blocks `width_w` (t + 2R) wide and 3R long (base mesh), C_closed from
+    ``notch_stiffness`` (``paros_weisbord``); above STUBBY_FROM (stubby notches) the law continues from its
+    value there as (t/R / STUBBY_FROM)^ps_i, ps_i by least squares in log ratio over the stubby points (the
+    base fit, made first, is not changed by them). y is not fitted (its D is small and negative at every
+    point: reported, and the model takes 0, :mod:`stagesim.flexures.root`). Also: the largest fit error of
+    each range, and the change of D with 4 (t + 2R) wide blocks at the points run with both widths.
     """
     rigid = {(round(r["t_over_R"], 4), round(r["b_over_2R"], 4)): r for r in data.get("rows", [])
              if r["kind"] == "rigid_blocks" and r.get("refine", 1.0) == 1.0}
@@ -472,12 +476,14 @@ def fit_root_face(data: dict, width_w: float = ROOT_FACE_WIDTH_W) -> dict:
         closed = np.array([rg["k_closed"][d] for d in DOFS])
         per.setdefault(s["width_over_w"], {})[key] = root_face_compliance(s, rg) * closed
     pts = per.get(width_w, {})
-    if len(pts) < 4:
+    keys = sorted(k for k in pts if k[0] <= STUBBY_FROM + 1e-9)
+    stubby = sorted(k for k in pts if k[0] > STUBBY_FROM + 1e-9)
+    if len(keys) < 4:
         return {}
-    keys = sorted(pts)
     X = np.array([[1.0, np.log(k[0]), np.log(k[1])] for k in keys])
-    out = {"width_over_w": width_w, "block_over_R": BLOCK_R, "points": [list(k) for k in keys],
-           "ratio": {d: [float(pts[k][i]) for k in keys] for i, d in enumerate(DOFS)}, "fit": {}}
+    out = {"width_over_w": width_w, "block_over_R": BLOCK_R, "points": [list(k) for k in keys + stubby],
+           "stubby_from": STUBBY_FROM,
+           "ratio": {d: [float(pts[k][i]) for k in keys + stubby] for i, d in enumerate(DOFS)}, "fit": {}}
     wide = per.get(2.0 * width_w, {})
     for i, d in enumerate(DOFS):
         if d == "y":
@@ -486,9 +492,17 @@ def fit_root_face(data: dict, width_w: float = ROOT_FACE_WIDTH_W) -> dict:
         c, *_ = np.linalg.lstsq(X, np.log(y), rcond=None)
         err = np.exp(X @ c) / y - 1.0
         both = [k for k in keys if k in wide]
-        out["fit"][d] = {"a": float(np.exp(c[0])), "p": float(c[1]), "q": float(c[2]),
-                         "max_abs_err_rel": float(np.abs(err).max()),
-                         "wider_blocks_change": [float(wide[k][i] / pts[k][i] - 1.0) for k in both]}
+        fit = {"a": float(np.exp(c[0])), "p": float(c[1]), "q": float(c[2]),
+               "max_abs_err_rel": float(np.abs(err).max()),
+               "wider_blocks_change": [float(wide[k][i] / pts[k][i] - 1.0) for k in both]}
+        if stubby:
+            base = np.array([fit["a"] * STUBBY_FROM**fit["p"] * k[1]**fit["q"] for k in stubby])
+            u = np.log(np.array([k[0] for k in stubby]) / STUBBY_FROM)
+            v = np.log(np.array([pts[k][i] for k in stubby]) / base)
+            ps = float(u @ v / (u @ u))
+            fit["p_stubby"] = ps
+            fit["stubby_max_abs_err_rel"] = float(np.abs(np.exp(ps * u - v) - 1.0).max())
+        out["fit"][d] = fit
     return out
 
 
@@ -598,7 +612,9 @@ def summary(data: dict) -> str:
         for d, f in rf["fit"].items():
             lines.append(f"  {d:>2}: a = {f['a']:.4f}, p = {f['p']:.3f}, q = {f['q']:.3f}; max err "
                          f"{f['max_abs_err_rel']:.1%}; blocks twice as wide: "
-                         + ", ".join(f"{v:+.1%}" for v in f["wider_blocks_change"]))
+                         + ", ".join(f"{v:+.1%}" for v in f["wider_blocks_change"])
+                         + (f"; above t/R = {rf['stubby_from']:g}: x (t/R / {rf['stubby_from']:g})^"
+                            f"{f['p_stubby']:.3f}, max err {f['stubby_max_abs_err_rel']:.1%}" if "p_stubby" in f else ""))
         lines.append("   y: D_y / C_closed,y = " + ", ".join(f"{v:+.3f}" for v in rf["ratio"]["y"]) + " (not fitted)")
     return "\n".join(lines)
 

@@ -9,8 +9,8 @@ import pytest
 
 from conftest import ROOT, scripts_module
 from stagesim.flexures.notch import notch_stiffness
-from stagesim.flexures.root import (FIT_RANGE, ROOT_FIT, notch_root_compliance, root_fit_extrapolated,
-                                    series_root_stiffness, transport)
+from stagesim.flexures.root import (FIT_RANGE, ROOT_FIT, ROOT_FIT_STUBBY, STUBBY_FROM, notch_root_compliance,
+                                    root_fit_extrapolated, series_root_stiffness, transport)
 
 # The reference stage's lever notch (models/yong2009.toml), Al 7075-T6.
 E, NU, B, R, T = 71.7e9, 0.33, 12.8e-3, 3e-3, 1.39e-3
@@ -23,14 +23,45 @@ def study():
 
 
 def test_fit_constants_are_the_study_fit(study):
-    """ROOT_FIT is fit_root_face of the committed study results, to the 4 digits the code carries."""
+    """ROOT_FIT and ROOT_FIT_STUBBY are fit_root_face of the committed study results, to the 4 digits the
+    code carries; the fitted t/R range is that of the study's points."""
     mod, data = study
-    fit = mod.fit_root_face(data)["fit"]
+    result = mod.fit_root_face(data)
+    fit = result["fit"]
     assert set(fit) == {d for d, v in ROOT_FIT.items() if v is not None}
+    assert result["stubby_from"] == STUBBY_FROM
     for dof, (a, p, q) in ((d, v) for d, v in ROOT_FIT.items() if v is not None):
         assert fit[dof]["a"] == pytest.approx(a, abs=5e-5), dof
         assert fit[dof]["p"] == pytest.approx(p, abs=5e-5), dof
         assert fit[dof]["q"] == pytest.approx(q, abs=5e-5), dof
+        assert fit[dof]["p_stubby"] == pytest.approx(ROOT_FIT_STUBBY[dof], abs=5e-5), dof
+    t_over_r = [p[0] for p in result["points"]]
+    assert (min(t_over_r), max(t_over_r)) == pytest.approx(FIT_RANGE["t_over_R"])
+
+
+def test_stubby_notches_continue_the_law(study):
+    """Above t/R = 0.8 the ratio continues from its value there (continuous in t/R), and reproduces the
+    study's D at its stubby points within the fit errors of the module notes (x 3.0, z 15.7, rx 15.0, ry 1.3,
+    rz 3.5 %: the tolerance is that error, plus 0.1 % for the 4 digits of the constants)."""
+    r = 3e-3
+    below = notch_root_compliance(E, NU, B, r, STUBBY_FROM * r * (1 - 1e-9))
+    above = notch_root_compliance(E, NU, B, r, STUBBY_FROM * r * (1 + 1e-9))
+    np.testing.assert_allclose(above, below, rtol=1e-6)
+    assert not root_fit_extrapolated(B, r, 1.6 * r) and root_fit_extrapolated(B, r, 1.7 * r)
+    mod, data = study
+    result = mod.fit_root_face(data)
+    error = {"x": 0.030, "z": 0.157, "rx": 0.150, "ry": 0.013, "rz": 0.035}
+    n = 0
+    for j, (tr, bd) in enumerate(result["points"]):
+        if tr <= STUBBY_FROM:
+            continue
+        b, t = 2.0 * r * bd, tr * r
+        model = notch_root_compliance(E, NU, b, r, t) * notch_stiffness(E, NU, b, r, t, "paros_weisbord").as_array()
+        for i, dof in enumerate(("x", "y", "z", "rx", "ry", "rz")):
+            if dof in error:
+                assert model[i] == pytest.approx(result["ratio"][dof][j], rel=error[dof] + 1e-3), (tr, bd, dof)
+        n += 1
+    assert n == 4
 
 
 def test_two_diagonal_end_compliances_reproduce_the_fe_excess(study):

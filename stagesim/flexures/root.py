@@ -27,7 +27,14 @@ C_closed the ``paros_weisbord`` notch compliance of the same notch, from five 3-
 {0.2, 0.463, 0.8} x b/2R in {1, 2.13, 4} (blocks 2 (t + 2R) wide, 3R long, nu = 0.33). Largest fit
 error per DOF: x 2.7 %, z 8.7 %, rx 13.5 %, ry 1.2 %, rz 7.7 % of D (D itself is 2-25 % of the notch's
 compliance, so of the stiffness a few tenths of a percent to 3 %). Blocks twice as wide change D by
--10.5...+14.6 % (z and rx the most; the others within 2.2 %). Across t (y) the decomposition gives a
+-10.5...+14.6 % (z and rx the most; the others within 2.2 %). Stubby notches, t/R above
+:data:`STUBBY_FROM` = 0.8: the law continues from its value there as (t/R / 0.8)^ps_i
+(:data:`ROOT_FIT_STUBBY`), ps_i fitted to four more points, t/R = 1.2 at b/2R in {1, 2.13, 4} and
+t/R = 1.6 at 2.13, with the base fit held (so the range below is unchanged); largest error there x 3.0 %,
+z 15.7 %, rx 15.0 %, ry 1.3 %, rz 3.5 % of D (D grows to 20-60 % of the notch's compliance at t/R 1.2-1.6,
+rz the least). Between rigid blocks the closed forms themselves are further off for such notches (the
+same study: k_y 17 % and k_x 7-10 % stiffer in the FE, k_rx 12-19 % softer at t/R 1.2-1.6; at t/R 0.46:
+11 %, 1 %, -1 %), which this term does not correct. Across t (y) the decomposition gives a
 small negative D (-1 to -4 % of the notch's y compliance at every point: the rigid-face blocks
 over-constrain their faces' warping); the model takes D_y = 0. Outside the fitted ranges t/R and
 b/2R are clamped to them (:data:`FIT_RANGE`), and :func:`root_fit_extrapolated` says so.
@@ -45,7 +52,7 @@ from stagesim.flexures.notch import notch_stiffness
 from stagesim.flexures.stiffness import DOF_NAMES
 from stagesim.smallmotion import skew
 
-__all__ = ["ROOT_FIT", "FIT_RANGE", "transport", "notch_root_compliance", "root_fit_extrapolated",
+__all__ = ["ROOT_FIT", "ROOT_FIT_STUBBY", "STUBBY_FROM", "FIT_RANGE", "transport", "notch_root_compliance", "root_fit_extrapolated",
            "series_root_stiffness"]
 
 #: (a, p, q) of D_i / C_closed,i = a (t/R)^p (b/2R)^q per DOF (module docstring); y: no root term.
@@ -57,8 +64,13 @@ ROOT_FIT: dict[str, tuple[float, float, float] | None] = {
     "ry": (0.2014, 0.5245, 0.1658),
     "rz": (0.1195, 1.9530, -0.0932),
 }
+#: t/R above which the law continues with the exponents of ROOT_FIT_STUBBY.
+STUBBY_FROM = 0.8
+#: ps of D_i / C_closed,i = a_i 0.8^p_i (b/2R)^q_i (t/R / 0.8)^ps_i for t/R > STUBBY_FROM (module docstring).
+ROOT_FIT_STUBBY: dict[str, float | None] = {"x": 0.3997, "y": None, "z": 0.6223, "rx": 0.0386, "ry": 0.3747,
+                                            "rz": 1.2696}
 #: Fitted ranges: t/R and b/2R of the study's points.
-FIT_RANGE = {"t_over_R": (0.2, 0.8), "b_over_2R": (1.0, 4.0)}
+FIT_RANGE = {"t_over_R": (0.2, 1.6), "b_over_2R": (1.0, 4.0)}
 
 
 def transport(d) -> np.ndarray:
@@ -93,8 +105,8 @@ def notch_root_compliance(E: float, nu: float, b: float, R: float, t: float) -> 
     Returns
     -------
     ndarray, shape (6,)
-        (x, y, z) [m/N] and (rx, ry, rz) [rad/(N m)]: D_i = a_i (t/R)^p_i (b/2R)^q_i / k_closed,i
-        (module docstring), D_y = 0.
+        (x, y, z) [m/N] and (rx, ry, rz) [rad/(N m)]: D_i = a_i (t/R)^p_i (b/2R)^q_i / k_closed,i, for
+        t/R > 0.8 a_i 0.8^p_i (b/2R)^q_i (t/R / 0.8)^ps_i / k_closed,i (module docstring), D_y = 0.
     """
     (t0, t1), (b0, b1) = FIT_RANGE["t_over_R"], FIT_RANGE["b_over_2R"]
     tr = min(max(t / R, t0), t1)
@@ -105,7 +117,10 @@ def notch_root_compliance(E: float, nu: float, b: float, R: float, t: float) -> 
         fit = ROOT_FIT[dof]
         if fit is not None:
             a, p, q = fit
-            out[i] = a * tr**p * bd**q / closed[i]
+            ratio = a * min(tr, STUBBY_FROM)**p * bd**q
+            if tr > STUBBY_FROM:
+                ratio *= (tr / STUBBY_FROM)**ROOT_FIT_STUBBY[dof]
+            out[i] = ratio / closed[i]
     return out
 
 
