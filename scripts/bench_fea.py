@@ -15,7 +15,13 @@ Prints one JSON object:
   and plane strain together, as ``stagesim check`` runs them); the issue's goal is >= 1000 for a 2-D FEA;
 * ``check``: the in-plane frequency error of the lumped model against the 2-D reference (and against
   3-D), from these same FEA runs (:func:`stagesim.check.compare`), since the goal is speed *at* a
-  frequency error (<= 3 %); ``load_average`` at the end (the machine's other work disturbs both sides).
+  frequency error (<= 3 %); ``load_average`` at the end (the machine's other work disturbs both sides);
+* ``elastic``: the same lumped timings, ratios and check for the design with elastic parts and 3-D
+  leaves (``simulation.parts = "elastic"``, ``leaf_model = "timoshenko_3d"``: the reference plate of
+  docs/model.md §8), against the same FEA runs (the FEA does not depend on either setting). Its
+  condensations are read from the cache (made first if missing: a minute per part); with rigid parts
+  the default stage is about 15 % off in plane, so the goal "1000x at <= 3 %" is judged here
+  (``goal_met_2d``).
 
 Imports (MuJoCo, scikit-fem, gmsh) are timed once, apart. On this project's machine the FEA needs
 ``PYPARDISO_MKL_RT`` pointing at ``libmkl_rt.so`` when Python runs without its site initialisation (as
@@ -56,7 +62,7 @@ def bench_fea(design_path=None, repeats: int = 7, three_d: bool = True, part_mod
     import skfem  # noqa: F401
 
     from stagesim.check import compare
-    from stagesim.design import load_design
+    from stagesim.design import load_design, replace_key
     from stagesim.explore.evaluate import build_stage_fast
     from stagesim.fea.model import FeaSettings
     from stagesim.fea.run import run_fea
@@ -69,9 +75,10 @@ def bench_fea(design_path=None, repeats: int = 7, three_d: bool = True, part_mod
     say = progress or (lambda msg: None)
     path = Path(design_path) if design_path else ROOT / "models" / "yong2009.toml"
     design = load_design(path)
+    elastic_design = replace_key(replace_key(design, "simulation.parts", "elastic"), "leaf_model", "timoshenko_3d")
 
-    def lumped(build):
-        stage = build(design)
+    def lumped(build, d=design):
+        stage = build(d)
         statics = compute_statics(stage)
         modes = compute_modes(stage.model, stage.linear, N_MODES)
         return stage, modes, statics
@@ -82,6 +89,10 @@ def bench_fea(design_path=None, repeats: int = 7, three_d: bool = True, part_mod
     lumped_s, lumped_min_s = statistics.median(times), min(times)
     lumped_full_s = statistics.median(run_times(lambda: lumped(build_stage), max(3, repeats // 2)))
     stage, modes, statics = lumped(build_stage)
+    say("lumped, elastic parts: condensations (cached after the first run)")
+    elastic = lumped(build_stage_fast, elastic_design)
+    elastic_times = run_times(lambda: lumped(build_stage_fast, elastic_design), repeats)
+    elastic_s = statistics.median(elastic_times)
 
     analyses = ("plane_stress", "plane_strain") + (("3d",) if three_d else ())
     fea, results = {}, {}
@@ -101,21 +112,33 @@ def bench_fea(design_path=None, repeats: int = 7, three_d: bool = True, part_mod
                   "mesh": {"elements_across": ms.elements_across, "part_size_m": ms.part_size,
                            "grading": ms.grading, "layers": ms.layers if settings.dim == 3 else None},
                   "first_hz": float(r.modes.frequencies_hz()[0])}
-    ratio = {a: fea[a]["wall_s"] / lumped_s for a in analyses}
-    ratio["2d_reference"] = (fea["plane_stress"]["wall_s"] + fea["plane_strain"]["wall_s"]) / lumped_s
-    check = {}
-    for ref in ("2d",) + (("3d",) if three_d else ()):
-        c = compare(stage, modes, statics, results, ref)
-        check[ref] = {"max_in_plane_error_rel": c.max_in_plane_error_rel,
-                      "max_out_of_plane_error_rel": c.max_out_of_plane_error_rel,
-                      "first_two_mac": [r.mac for r in c.modes[:2]]}
+    def ratios(seconds: float) -> dict:
+        out = {a: fea[a]["wall_s"] / seconds for a in analyses}
+        out["2d_reference"] = (fea["plane_stress"]["wall_s"] + fea["plane_strain"]["wall_s"]) / seconds
+        return out
+
+    def checks(lumped_result) -> dict:
+        out = {}
+        for ref in ("2d",) + (("3d",) if three_d else ()):
+            c = compare(*lumped_result, results, ref)
+            out[ref] = {"max_in_plane_error_rel": c.max_in_plane_error_rel,
+                        "max_out_of_plane_error_rel": c.max_out_of_plane_error_rel,
+                        "first_two_mac": [r.mac for r in c.modes[:2]]}
+        return out
+
+    ratio, check = ratios(lumped_s), checks((stage, modes, statics))
+    elastic_ratio, elastic_check = ratios(elastic_s), checks(elastic)
     return {
         "design": str(path), "part_modulus_factor": part_modulus_factor,
         "lumped_parts": getattr(design.simulation, "parts", "rigid"), "n_modes": N_MODES,
         "import_s": import_s, "lumped_s": lumped_s, "lumped_min_s": lumped_min_s,
         "lumped_full_build_s": lumped_full_s, "repeats": repeats, "load_average": os.getloadavg(),
-        "fea": fea, "ratio": ratio, "goal_ratio_2d": 1000.0, "goal_met_2d": ratio["plane_stress"] >= 1000.0,
-        "check": check,
+        "fea": fea, "ratio": ratio, "check": check,
+        "elastic": {"lumped_s": elastic_s, "lumped_min_s": min(elastic_times), "ratio": elastic_ratio,
+                    "check": elastic_check},
+        "goal_ratio_2d": 1000.0, "goal_error_2d": 0.03,
+        "goal_met_2d": bool(elastic_ratio["plane_stress"] >= 1000.0
+                            and elastic_check["2d"]["max_in_plane_error_rel"] <= 0.03),
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
     }
 

@@ -52,8 +52,8 @@ from stagesim.flexures.notch import notch_stiffness
 from stagesim.flexures.stiffness import DOF_NAMES
 from stagesim.smallmotion import skew
 
-__all__ = ["ROOT_FIT", "ROOT_FIT_STUBBY", "STUBBY_FROM", "FIT_RANGE", "transport", "notch_root_compliance", "root_fit_extrapolated",
-           "series_root_stiffness"]
+__all__ = ["ROOT_FIT", "ROOT_FIT_STUBBY", "STUBBY_FROM", "FIT_RANGE", "transport", "notch_root_compliance",
+           "root_fit_extrapolated", "series_root_stiffness"]
 
 #: (a, p, q) of D_i / C_closed,i = a (t/R)^p (b/2R)^q per DOF (module docstring); y: no root term.
 ROOT_FIT: dict[str, tuple[float, float, float] | None] = {
