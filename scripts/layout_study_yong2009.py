@@ -2,7 +2,7 @@
 
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
     python scripts/layout_study_yong2009.py --only NAME,... --refined FACTOR
-    python scripts/layout_study_yong2009.py --mesh-check | --refit | --refit-stubby | --losses
+    python scripts/layout_study_yong2009.py --mesh-check | --refit | --refit-stubby | --input-probe | --losses
 
 What it computes
 ----------------
@@ -287,12 +287,17 @@ def strut_long_thin_mid_guided(d: dict) -> dict:
 
 
 def strut_long_thin_mid_guided_input(d: dict) -> dict:
-    """``strut_long_thin_mid_guided`` with the input hinge's throat its own parameter ``t_input`` (equal to
-    ``t_hinge`` unless set: the same stage), so that the stubby refit can make the input notch axially stiff
-    without stiffening the pivot as much."""
+    """``strut_long_thin_mid_guided`` with the input hinge's throat and radius their own parameters
+    ``t_input``, ``R_input`` (equal to ``t_hinge``, ``R_hinge`` unless set: the same stage), so that the input
+    notch can be made axially stiff (stubby) without stiffening the pivot as much. Its end line, t + 2R,
+    must stay on the stack's 10 mm face."""
     d = strut_long_thin_mid_guided(d)
-    d["parameters"]["t_input"] = "t_hinge"
-    _item(_template(d)["flexures"], "input_hinge")["thickness"] = "t_input"
+    d["parameters"].update({"t_input": "t_hinge", "R_input": "R_hinge"})
+    t = _template(d)
+    hinge = _item(t["flexures"], "input_hinge")
+    hinge.update({"thickness": "t_input", "radius": "R_input", "centre": ["u_lev0 - R_input", hinge["centre"][1]]})
+    stack = _item(t["stacks"], "piezo")
+    stack["tip"] = ["u_lev0 - 2 * R_input", stack["tip"][1]]
     return d
 
 
@@ -451,6 +456,23 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
             "at_bound": at_bound}
 
 
+#: Stubby input notches tried at the first refit's best point (``--input-probe``): (t_input, R_input) [m],
+#: each with its end line t + 2R on the stack's 10 mm face and t/R within the root fit's 1.6.
+INPUT_PROBE = ((3.0e-3, 3.4287e-3), (3.5e-3, 2.6e-3), (3.9e-3, 2.44e-3), (3.2e-3, 2.0e-3))
+
+
+def input_notch_probe() -> dict:
+    """The numbers of :func:`study` at the first refit's best point with the input notch of each INPUT_PROBE
+    entry (layout ``strut_long_thin_mid_guided_input``; the other dimensions held): how much an axially stiff
+    input notch buys. Keyed ``t_input=..mm,R_input=..mm``; ``as refit`` is the point itself."""
+    best = refit_parameters(_load(RESULTS)["refit"]["best"]["x"])
+    out = {"as refit": study(REFIT_STUBBY_LAYOUT, "elastic", parameters=best)}
+    for t_in, r_in in INPUT_PROBE:
+        out[f"t_input={t_in * 1e3:g}mm,R_input={r_in * 1e3:g}mm"] = study(
+            REFIT_STUBBY_LAYOUT, "elastic", parameters={**best, "t_input": t_in, "R_input": r_in})
+    return out
+
+
 #: The x axis' hinges whose in-plane stiffness (along and across) :func:`amplification_losses` raises, and
 #: by how much: 100 times makes each practically inextensible while its bending stays.
 LOSS_HINGES = ("x_pivot", "x_input_hinge", "x_output_hinge", "x_link_hinge", "x_drive_pair")
@@ -535,6 +557,9 @@ def main(argv=None) -> int:
     parser.add_argument("--refit", action="store_true",
                         help="only the exploratory refit of strut_long_thin_mid_guided (90 evaluations, 10-30 min; merged "
                              "into the results file under 'refit')")
+    parser.add_argument("--input-probe", action="store_true",
+                        help="only the stubby input notches of INPUT_PROBE at the refit's best point (merged "
+                             "under 'input_probe'; run --refit first)")
     parser.add_argument("--refit-stubby", action="store_true",
                         help="only the stubby refit (REFIT_FREE_STUBBY, from the best of --refit; 90 evaluations; "
                              "merged under 'refit_stubby')")
@@ -547,6 +572,13 @@ def main(argv=None) -> int:
         return 0
     if args.mesh_check:
         print(json.dumps(mesh_sensitivity(), indent=1))
+        return 0
+    if args.input_probe:
+        probe = input_notch_probe()
+        results = _load(args.json)
+        results["input_probe"] = probe
+        _save(args.json, results)
+        print(json.dumps(probe, indent=1))
         return 0
     if args.refit_stubby:
         results = _load(args.json)
