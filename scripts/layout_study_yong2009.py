@@ -3,6 +3,7 @@
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
     python scripts/layout_study_yong2009.py --only NAME,... --refined FACTOR
     python scripts/layout_study_yong2009.py --mesh-check | --refit | --refit-stubby | --input-probe | --losses
+    python scripts/layout_study_yong2009.py --write-candidate FILE
 
 What it computes
 ----------------
@@ -64,7 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stagesim.design import design_from_dict
+from stagesim.design import design_from_dict, design_to_toml
 from stagesim.design.write import set_value
 from stagesim.modes import compute_modes, in_plane_stage_mode, twist_mode
 from stagesim.stage import build_stage
@@ -473,6 +474,20 @@ def input_notch_probe() -> dict:
     return out
 
 
+#: The input notch of the candidate design (``--write-candidate``): the probe's 3.5 mm / 2.6 mm.
+CANDIDATE_INPUT = (3.5e-3, 2.6e-3)
+
+
+def candidate_data() -> dict:
+    """Design data of the decoupled candidate: layout ``strut_long_thin_mid_guided_input`` at the first
+    refit's best point with the input notch CANDIDATE_INPUT, elastic parts. A starting point for issue 14's
+    derivation, not a derived design: its travel is about 13 % short (docs/model.md), and its damping,
+    hysteresis and sensor settings are the committed file's."""
+    best = refit_parameters(_load(RESULTS)["refit"]["best"]["x"])
+    t_in, r_in = CANDIDATE_INPUT
+    return layout_data(REFIT_STUBBY_LAYOUT, "elastic", parameters={**best, "t_input": t_in, "R_input": r_in})
+
+
 #: The x axis' hinges whose in-plane stiffness (along and across) :func:`amplification_losses` raises, and
 #: by how much: 100 times makes each practically inextensible while its bending stays.
 LOSS_HINGES = ("x_pivot", "x_input_hinge", "x_output_hinge", "x_link_hinge", "x_drive_pair")
@@ -557,6 +572,8 @@ def main(argv=None) -> int:
     parser.add_argument("--refit", action="store_true",
                         help="only the exploratory refit of strut_long_thin_mid_guided (90 evaluations, 10-30 min; merged "
                              "into the results file under 'refit')")
+    parser.add_argument("--write-candidate", type=Path, default=None, metavar="FILE",
+                        help="only write the decoupled candidate's design file (candidate_data) to FILE")
     parser.add_argument("--input-probe", action="store_true",
                         help="only the stubby input notches of INPUT_PROBE at the refit's best point (merged "
                              "under 'input_probe'; run --refit first)")
@@ -572,6 +589,10 @@ def main(argv=None) -> int:
         return 0
     if args.mesh_check:
         print(json.dumps(mesh_sensitivity(), indent=1))
+        return 0
+    if args.write_candidate:
+        args.write_candidate.write_text(design_to_toml(design_from_dict(candidate_data())))
+        print(f"wrote {args.write_candidate}", file=sys.stderr)
         return 0
     if args.input_probe:
         probe = input_notch_probe()
