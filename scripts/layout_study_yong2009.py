@@ -478,14 +478,18 @@ def input_notch_probe() -> dict:
 CANDIDATE_INPUT = (3.5e-3, 2.6e-3)
 
 
-def candidate_data() -> dict:
-    """Design data of the decoupled candidate: layout ``strut_long_thin_mid_guided_input`` at the first
-    refit's best point with the input notch CANDIDATE_INPUT, elastic parts. A starting point for issue 14's
-    derivation, not a derived design: its travel is about 13 % short (docs/model.md), and its damping,
-    hysteresis and sensor settings are the committed file's."""
-    best = refit_parameters(_load(RESULTS)["refit"]["best"]["x"])
+def candidate_parameters() -> dict:
+    """Parameters of the decoupled candidate: the first refit's best point with the input notch
+    CANDIDATE_INPUT (layout ``strut_long_thin_mid_guided_input``)."""
     t_in, r_in = CANDIDATE_INPUT
-    return layout_data(REFIT_STUBBY_LAYOUT, "elastic", parameters={**best, "t_input": t_in, "R_input": r_in})
+    return {**refit_parameters(_load(RESULTS)["refit"]["best"]["x"]), "t_input": t_in, "R_input": r_in}
+
+
+def candidate_data() -> dict:
+    """Design data of the decoupled candidate (:func:`candidate_parameters`), elastic parts. A starting point
+    for issue 14's derivation, not a derived design: its travel is about 13 % short (docs/model.md), and its
+    damping, hysteresis and sensor settings are the committed file's."""
+    return layout_data(REFIT_STUBBY_LAYOUT, "elastic", parameters=candidate_parameters())
 
 
 #: The x axis' hinges whose in-plane stiffness (along and across) :func:`amplification_losses` raises, and

@@ -120,3 +120,18 @@ def test_the_refit_points_amplification_is_lost_mostly_in_the_input_hinge(study)
     others = [gain[f"{h} stiff"] for h in study.LOSS_HINGES if h != "x_input_hinge"]
     assert gain["x_input_hinge stiff"] > 2.0 * max(others)
     assert gain["lever rigid"] > 0.1
+
+
+@pytest.mark.slow
+def test_a_stubby_input_notch_meets_the_frequency_but_not_the_travel(study):
+    """The decoupled candidate (candidate_parameters: the refit's best point with a 3.5 mm / 2.6 mm input notch,
+    docs/model.md "Stubby input notches"): its first mode is within the issue's +-3 % of the paper's
+    2.73 kHz (documented 2707 Hz, -0.8 %), k_s / k_piezo within 0.2 +- 0.03 (0.204), the coupling at
+    resonance below -30 dB with aligned sensors (-48.7 dB at the default part mesh, whose noise there is
+    about 10 dB: threshold -35 dB), and the travel still short of 25 um - 5 % (21.7 um; threshold 23 um,
+    between the two). Re-measured from the recorded refit point (every number a prediction)."""
+    r = study.study(study.REFIT_STUBBY_LAYOUT, "elastic", parameters=study.candidate_parameters())
+    assert abs(r["first_mode_x_hz"] / 2730.0 - 1.0) < 0.03
+    assert abs(r["stiffness_ratio_x"] - 0.2) < 0.03
+    assert r["coupling_yx_band_max_db"] < -35.0
+    assert r["travel_x_m"] < 23e-6
