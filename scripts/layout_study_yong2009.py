@@ -462,15 +462,24 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
 INPUT_PROBE = ((3.0e-3, 3.4287e-3), (3.5e-3, 2.6e-3), (3.9e-3, 2.44e-3), (3.2e-3, 2.0e-3))
 
 
+#: A larger geometric lever ratio tried on the candidate (``--input-probe``): the input arm shortened.
+RATIO_PROBE = 2.75
+
+
 def input_notch_probe() -> dict:
     """The numbers of :func:`study` at the first refit's best point with the input notch of each INPUT_PROBE
     entry (layout ``strut_long_thin_mid_guided_input``; the other dimensions held): how much an axially stiff
-    input notch buys. Keyed ``t_input=..mm,R_input=..mm``; ``as refit`` is the point itself."""
+    input notch buys. Keyed ``t_input=..mm,R_input=..mm``; ``as refit`` is the point itself; ``candidate,
+    lever ratio 2.75`` the candidate (:func:`candidate_parameters`) with the input arm output_arm / RATIO_PROBE
+    (at 3.0 the stack meets the frame)."""
     best = refit_parameters(_load(RESULTS)["refit"]["best"]["x"])
     out = {"as refit": study(REFIT_STUBBY_LAYOUT, "elastic", parameters=best)}
     for t_in, r_in in INPUT_PROBE:
         out[f"t_input={t_in * 1e3:g}mm,R_input={r_in * 1e3:g}mm"] = study(
             REFIT_STUBBY_LAYOUT, "elastic", parameters={**best, "t_input": t_in, "R_input": r_in})
+    candidate = candidate_parameters()
+    out[f"candidate, lever ratio {RATIO_PROBE:g}"] = study(
+        REFIT_STUBBY_LAYOUT, "elastic", parameters={**candidate, "input_arm": candidate["output_arm"] / RATIO_PROBE})
     return out
 
 
