@@ -45,7 +45,14 @@ Layouts (axis frame: u along the drive, v across; the lever lies along v)
                    the drive bars guided; ``strut_long_mid_guided`` with a link of LONG_STRUT;
                    ``strut_long_mid_guided_ys`` that with the y axis' support leaves Y_SUPPORT_SCALE times
                    thicker (f_y about 4 % above f_x: the two first modes separated);
-                   ``strut_long_thin_mid_guided`` with the link's two notches LINK_HINGE thick.
+                   ``strut_long_thin_mid_guided`` with the link's two notches LINK_HINGE thick;
+                   ``strut_long_thin_mid_guided_input`` that with the input notch's throat and radius
+                   parameters of their own (the same stage unless set; the stubby probes and the candidate).
+
+Beyond the table: ``--refit`` / ``--refit-stubby`` (exploratory least-squares refits with elastic parts),
+``--input-probe`` (stubby input notches at the refit's best point), ``--losses`` (where the effective
+amplification goes there), ``--mesh-check``, and ``--write-candidate FILE`` (the decoupled candidate's
+design file: not a derived design).
 
 The lever's overhang is 0.5 mm in the ``front`` layouts (at 2 mm its end would overlap the other axis'
 stack base at the committed dimensions).
@@ -472,7 +479,7 @@ def input_notch_probe() -> dict:
     input notch buys. Keyed ``t_input=..mm,R_input=..mm``; ``as refit`` is the point itself; ``candidate,
     lever ratio 2.75`` the candidate (:func:`candidate_parameters`) with the input arm output_arm / RATIO_PROBE
     (at 3.0 the stack meets the frame)."""
-    best = refit_parameters(_load(RESULTS)["refit"]["best"]["x"])
+    best = refit_best_parameters()
     out = {"as refit": study(REFIT_STUBBY_LAYOUT, "elastic", parameters=best)}
     for t_in, r_in in INPUT_PROBE:
         out[f"t_input={t_in * 1e3:g}mm,R_input={r_in * 1e3:g}mm"] = study(
@@ -487,11 +494,16 @@ def input_notch_probe() -> dict:
 CANDIDATE_INPUT = (3.5e-3, 2.6e-3)
 
 
+def refit_best_parameters() -> dict:
+    """Design parameters of the first refit's recorded best point (``refit`` in the results file)."""
+    return refit_parameters(_load(RESULTS)["refit"]["best"]["x"])
+
+
 def candidate_parameters() -> dict:
     """Parameters of the decoupled candidate: the first refit's best point with the input notch
     CANDIDATE_INPUT (layout ``strut_long_thin_mid_guided_input``)."""
     t_in, r_in = CANDIDATE_INPUT
-    return {**refit_parameters(_load(RESULTS)["refit"]["best"]["x"]), "t_input": t_in, "R_input": r_in}
+    return {**refit_best_parameters(), "t_input": t_in, "R_input": r_in}
 
 
 def candidate_data() -> dict:
