@@ -112,6 +112,7 @@ def bench_fea(design_path=None, repeats: int = 7, three_d: bool = True, part_mod
                   "mesh": {"elements_across": ms.elements_across, "part_size_m": ms.part_size,
                            "grading": ms.grading, "layers": ms.layers if settings.dim == 3 else None},
                   "first_hz": float(r.modes.frequencies_hz()[0])}
+
     def ratios(seconds: float) -> dict:
         out = {a: fea[a]["wall_s"] / seconds for a in analyses}
         out["2d_reference"] = (fea["plane_stress"]["wall_s"] + fea["plane_strain"]["wall_s"]) / seconds

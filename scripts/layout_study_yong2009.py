@@ -2,7 +2,8 @@
 
     python scripts/layout_study_yong2009.py [--only NAME,...] [--parts rigid,elastic] [--json FILE]
     python scripts/layout_study_yong2009.py --only NAME,... --refined FACTOR
-    python scripts/layout_study_yong2009.py --mesh-check | --refit | --refit-stubby | --input-probe | --losses
+    python scripts/layout_study_yong2009.py --mesh-check | --refit | --refit-stubby | --refit-candidate | --input-probe
+    python scripts/layout_study_yong2009.py --losses
     python scripts/layout_study_yong2009.py --write-candidate FILE
 
 What it computes
@@ -417,7 +418,7 @@ class _Budget(Exception):
 
 
 def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None, free=REFIT_FREE,
-          x0=None) -> dict:
+          x0=None, fixed: dict | None = None, coupling_penalty: bool = True, diff_step: float = 5e-3) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
     when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
@@ -425,7 +426,10 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
     Returns the start and the best evaluated point (parameters and the numbers of :func:`study`), the
     number of evaluations (every model evaluation counts, the finite differences too: the fit stops when
     `max_evaluations` are spent) and the optimiser's status (None when the budget ended it). `free`: the
-    free parameters with their start and bounds; `x0`: another start (default: the starts in `free`)."""
+    free parameters with their start and bounds; `x0`: another start (default: the starts in `free`);
+    `fixed`: parameters held at these values; `coupling_penalty=False` drops the coupling term (for a start
+    well below the threshold, whose mesh noise would otherwise dominate the finite differences);
+    `diff_step`: the relative finite-difference step."""
     from scipy.optimize import least_squares
 
     from stagesim.exceptions import StagesimError
@@ -436,12 +440,12 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
         if len(evaluations) >= max_evaluations:
             raise _Budget
         try:
-            r = study(name, "elastic", parameters=refit_parameters(x, free))
+            r = study(name, "elastic", parameters={**refit_parameters(x, free), **(fixed or {})})
         except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
             evaluations.append({"x": list(map(float, x)), "error": str(err)})
             return np.full(len(REFIT_TARGETS) + 1, 10.0)
         res = [np.log(r[k] / v) for k, v in REFIT_TARGETS.items()]
-        res.append(max(0.0, (r["coupling_yx_band_max_db"] - REFIT_COUPLING_DB) / 10.0))
+        res.append(max(0.0, (r["coupling_yx_band_max_db"] - REFIT_COUPLING_DB) / 10.0) if coupling_penalty else 0.0)
         evaluations.append({"x": list(map(float, x)), "result": r, "cost": 0.5 * float(np.sum(np.square(res)))})
         if progress:
             progress(evaluations[-1])
@@ -450,18 +454,19 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
     x0 = np.array([f[1] for f in free] if x0 is None else x0, dtype=float)
     try:
         status = int(least_squares(residuals, x0, bounds=([f[2] for f in free], [f[3] for f in free]),
-                                   x_scale=x0, diff_step=5e-3, xtol=1e-6, ftol=1e-8).status)
+                                   x_scale=x0, diff_step=diff_step, xtol=1e-6, ftol=1e-8).status)
     except _Budget:
         status = None
     ok = [e for e in evaluations if "result" in e]
     best = min(ok, key=lambda e: e["cost"])
     bounds = {n: [lo, hi] for n, _, lo, hi in free}
     at_bound = [n for (n, _, lo, hi), v in zip(free, best["x"]) if min(v - lo, hi - v) <= 1e-3 * (hi - lo)]
-    return {"layout": name, "start": {"parameters_m": refit_parameters(x0, free), **ok[0]},
-            "best": {"parameters_m": refit_parameters(best["x"], free), **best},
+    return {"layout": name, "start": {"parameters_m": {**refit_parameters(x0, free), **(fixed or {})}, **ok[0]},
+            "best": {"parameters_m": {**refit_parameters(best["x"], free), **(fixed or {})}, **best},
             "evaluations": len(evaluations), "status": status, "targets": REFIT_TARGETS,
-            "coupling_penalty_above_db": REFIT_COUPLING_DB, "free": [n for n, *_ in free], "bounds": bounds,
-            "at_bound": at_bound}
+            "coupling_penalty_above_db": REFIT_COUPLING_DB if coupling_penalty else None,
+            "free": [n for n, *_ in free], "bounds": bounds, "at_bound": at_bound, "fixed": dict(fixed or {}),
+            "diff_step": diff_step}
 
 
 #: Stubby input notches tried at the first refit's best point (``--input-probe``): (t_input, R_input) [m],
@@ -602,6 +607,12 @@ def main(argv=None) -> int:
     parser.add_argument("--input-probe", action="store_true",
                         help="only the stubby input notches of INPUT_PROBE at the refit's best point (merged "
                              "under 'input_probe'; run --refit first)")
+    parser.add_argument("--refit-candidate", action="store_true",
+                        help="only a refit of the candidate (its input notch held, REFIT_FREE from the --refit best, "
+                             "no coupling term unless --with-coupling, 2 %% steps; 45 evaluations; merged under "
+                             "'refit_candidate')")
+    parser.add_argument("--with-coupling", action="store_true",
+                        help="with --refit-candidate: keep the coupling term (merged under 'refit_candidate_coupled')")
     parser.add_argument("--refit-stubby", action="store_true",
                         help="only the stubby refit (REFIT_FREE_STUBBY, from the best of --refit; 90 evaluations; "
                              "merged under 'refit_stubby')")
@@ -625,6 +636,18 @@ def main(argv=None) -> int:
         results["input_probe"] = probe
         _save(args.json, results)
         print(json.dumps(probe, indent=1))
+        return 0
+    if args.refit_candidate:
+        results = _load(args.json)
+        t_in, r_in = CANDIDATE_INPUT
+        key = "refit_candidate_coupled" if args.with_coupling else "refit_candidate"
+        result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=results["refit"]["best"]["x"],
+                       fixed={"t_input": t_in, "R_input": r_in}, coupling_penalty=args.with_coupling,
+                       diff_step=2e-2, progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
+        results = _load(args.json)  # merged now: another option may have written the file meanwhile
+        results[key] = result
+        _save(args.json, results)
+        print(json.dumps(result["best"], indent=1))
         return 0
     if args.refit_stubby:
         results = _load(args.json)
