@@ -611,6 +611,8 @@ def main(argv=None) -> int:
                         help="only a refit of the candidate (its input notch held, REFIT_FREE from the --refit best, "
                              "no coupling term unless --with-coupling, 2 %% steps; 45 evaluations; merged under "
                              "'refit_candidate')")
+    parser.add_argument("--start", default="refit", metavar="KEY",
+                        help="with --refit-candidate: start from the best point stored under KEY (default: refit)")
     parser.add_argument("--with-coupling", action="store_true",
                         help="with --refit-candidate: keep the coupling term (merged under 'refit_candidate_coupled')")
     parser.add_argument("--refit-stubby", action="store_true",
@@ -640,8 +642,9 @@ def main(argv=None) -> int:
     if args.refit_candidate:
         results = _load(args.json)
         t_in, r_in = CANDIDATE_INPUT
-        key = "refit_candidate_coupled" if args.with_coupling else "refit_candidate"
-        result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=results["refit"]["best"]["x"],
+        key = ("refit_candidate_coupled" if args.with_coupling else "refit_candidate") + (
+            "" if args.start == "refit" else f"_from_{args.start}")
+        result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=results[args.start]["best"]["x"],
                        fixed={"t_input": t_in, "R_input": r_in}, coupling_penalty=args.with_coupling,
                        diff_step=2e-2, progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
         results = _load(args.json)  # merged now: another option may have written the file meanwhile
