@@ -586,6 +586,20 @@ def _save(path: Path, results: dict) -> None:
     path.write_text(json.dumps(results, indent=1) + "\n")
 
 
+def _store(path: Path, key: str, value: dict, shown: dict | None = None) -> int:
+    """Merge `value` under `key` into the results file (read again now: a long run may overlap another),
+    print `shown` (default `value`) as JSON; the exit status 0."""
+    results = _load(path)
+    results[key] = value
+    _save(path, results)
+    print(json.dumps(value if shown is None else shown, indent=1))
+    return 0
+
+
+def _progress(evaluation: dict) -> None:
+    print(json.dumps(evaluation), file=sys.stderr, flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=",".join(LAYOUTS), help="layouts, comma-separated")
@@ -620,11 +634,8 @@ def main(argv=None) -> int:
                              "merged under 'refit_stubby')")
     args = parser.parse_args(argv)
     if args.losses:
-        results = _load(args.json)
-        results["refit_losses"] = amplification_losses(parameters=refit_parameters(results["refit"]["best"]["x"]))
-        _save(args.json, results)
-        print(json.dumps(results["refit_losses"], indent=1))
-        return 0
+        best = _load(args.json)["refit"]["best"]["x"]
+        return _store(args.json, "refit_losses", amplification_losses(parameters=refit_parameters(best)))
     if args.mesh_check:
         print(json.dumps(mesh_sensitivity(), indent=1))
         return 0
@@ -633,40 +644,23 @@ def main(argv=None) -> int:
         print(f"wrote {args.write_candidate}", file=sys.stderr)
         return 0
     if args.input_probe:
-        probe = input_notch_probe()
-        results = _load(args.json)
-        results["input_probe"] = probe
-        _save(args.json, results)
-        print(json.dumps(probe, indent=1))
-        return 0
+        return _store(args.json, "input_probe", input_notch_probe())
     if args.refit_candidate:
-        results = _load(args.json)
         t_in, r_in = CANDIDATE_INPUT
         key = ("refit_candidate_coupled" if args.with_coupling else "refit_candidate") + (
             "" if args.start == "refit" else f"_from_{args.start}")
-        result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=results[args.start]["best"]["x"],
+        result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=_load(args.json)[args.start]["best"]["x"],
                        fixed={"t_input": t_in, "R_input": r_in}, coupling_penalty=args.with_coupling,
-                       diff_step=2e-2, progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
-        results = _load(args.json)  # merged now: another option may have written the file meanwhile
-        results[key] = result
-        _save(args.json, results)
-        print(json.dumps(result["best"], indent=1))
-        return 0
+                       diff_step=2e-2, progress=_progress)
+        return _store(args.json, key, result, result["best"])
     if args.refit_stubby:
-        results = _load(args.json)
-        first = results["refit"]["best"]["x"]
+        first = _load(args.json)["refit"]["best"]["x"]
         start = list(first) + [first[[n for n, *_ in REFIT_FREE].index("hinge_ratio")]]
-        results["refit_stubby"] = refit(REFIT_STUBBY_LAYOUT, free=REFIT_FREE_STUBBY, x0=start,
-                                        progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
-        _save(args.json, results)
-        print(json.dumps(results["refit_stubby"]["best"], indent=1))
-        return 0
+        result = refit(REFIT_STUBBY_LAYOUT, free=REFIT_FREE_STUBBY, x0=start, progress=_progress)
+        return _store(args.json, "refit_stubby", result, result["best"])
     if args.refit:
-        results = _load(args.json)
-        results["refit"] = refit(progress=lambda e: print(json.dumps(e), file=sys.stderr, flush=True))
-        _save(args.json, results)
-        print(json.dumps(results["refit"]["best"], indent=1))
-        return 0
+        result = refit(progress=_progress)
+        return _store(args.json, "refit", result, result["best"])
     results = _load(args.json)
     for name in args.only.split(","):
         if name not in LAYOUTS:

@@ -38,6 +38,8 @@ References: R. J. Guyan, AIAA J. 3(2) (1965) 380, doi:10.2514/3.2874; the conden
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,7 +49,7 @@ from stagesim.fea.cache import cache_key, cache_root, load_entry, store_entry
 from stagesim.fea.condense import condensed_part_stiffness
 from stagesim.fea.mesh import MeshSettings
 from stagesim.fea.model import FeaSettings
-from stagesim.fea.profile import check_profile, material_regions, plate_profile
+from stagesim.fea.profile import PlateProfile, material_regions, plate_profile
 from stagesim.layout import Layout
 
 __all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "PART_MESH", "part_mesh",
@@ -155,7 +157,7 @@ _LOADED_MAX = 256
 
 
 def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, mesh: MeshSettings,
-               profile: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     settings = FeaSettings(analysis="3d", mesh=mesh)
     attachments = {n.name: n.point for n in nodes}
     coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
@@ -173,12 +175,9 @@ def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict
     cached = load_entry(cache_dir, "part-condensed", key)
     if cached is not None:
         return _remember(memo, cached)
-    # Only what is meshed needs the full profile and its checks; a cached entry was checked when it was
-    # computed. `profile` holds the profile once built, for the layout's other parts.
-    if "profile" not in profile:
-        profile["profile"] = plate_profile(layout, check=False)
-        check_profile(profile["profile"])
-    result = condensed_part_stiffness(profile["profile"], part, attachments, settings, coupling=coupling)
+    # Only what is meshed needs the full profile and its checks (`profile()`, built once per layout); a
+    # cached entry was checked when it was computed.
+    result = condensed_part_stiffness(profile(), part, attachments, settings, coupling=coupling)
     entry = (result.K, result.mean_motion, result.centre)
     store_entry(cache_dir, "part-condensed", key, entry)
     return _remember(memo, entry)
@@ -207,7 +206,8 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     cache_dir = cache_folder() if cache_dir is None else cache_dir
     kinds = {f.name: f.kind for f in layout.flexures}
     mesh = part_mesh(layout.design.simulation.part_mesh_refinement)
-    out, profile = {}, {}
+    out = {}
+    profile = functools.cache(lambda: plate_profile(layout, check=True))
     for part in candidates:
         nodes = part_nodes(layout, part.name)
         K, A, centre = _condensed(part.name, nodes, layout, regions, cache_dir, kinds, mesh, profile)
