@@ -78,16 +78,32 @@ def _single(solid: Solid, density: float) -> MassProperties:
 
 
 def combine(items: list[MassProperties]) -> MassProperties:
-    """Mass properties of rigidly joined pieces (parallel-axis theorem)."""
-    mass = sum(p.mass for p in items)
-    com = sum(p.mass * p.com for p in items) / mass
-    inertia = np.zeros((3, 3))
-    for p in items:
-        d = p.com - com
-        inertia += p.inertia + p.mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
+    """Mass properties of rigidly joined pieces (parallel-axis theorem).
+
+    With masses m_i, centres c_i and central inertias I_i: m = sum m_i, c = sum m_i c_i / m and
+    I = sum I_i + tr(D) 1 - D with D = sum m_i d_i d_i^T, d_i = c_i - c. One piece is returned as it is.
+    """
+    if len(items) == 1:
+        return items[0]
+    m = np.array([p.mass for p in items])
+    coms = np.array([p.com for p in items])
+    mass = float(m.sum())
+    com = m @ coms / mass
+    d = coms - com
+    spread = (m[:, None] * d).T @ d
+    inertia = np.sum([p.inertia for p in items], axis=0) + np.trace(spread) * np.eye(3) - spread
     return MassProperties(mass, com, inertia)
+
+
+@functools.lru_cache(maxsize=4096)
+def _mass_properties(solids: tuple, density: float) -> MassProperties:
+    props = combine([_single(s, density) for s in solids])
+    # Memoised like _single (a sweep's variants repeat most parts): the arrays are shared, read-only.
+    props.com.flags.writeable = False
+    props.inertia.flags.writeable = False
+    return props
 
 
 def mass_properties(solids, density: float) -> MassProperties:
     """Mass properties of solids of one material of `density` [kg/m^3] (each at its own `scale`)."""
-    return combine([_single(s, density) for s in solids])
+    return _mass_properties(tuple(solids), float(density))

@@ -392,10 +392,9 @@ def _check_connected(design: StageDesign) -> None:
 def _check_tips(layout: Layout, design: StageDesign) -> None:
     for spec in design.mechanism.stacks:
         part = layout.part(spec.part)
-        own = [Polygon(s.outline) for s in part.solids]
-        if not own:
+        footprint = _footprint(part.solids, -math.inf, math.inf)
+        if footprint is None:
             continue  # a part made only of what is attached to it: the tip is where the part is
-        footprint = unary_union(own)
         gap = footprint.distance(Point(spec.tip))
         if gap > TIP_TOLERANCE:
             raise DesignError(f"{spec.key}.tip", f"the tip ({spec.tip[0]:.6g}, {spec.tip[1]:.6g}) m is {gap:.3g} m "
@@ -465,7 +464,10 @@ def _polygon(outline) -> Polygon:
     return Polygon(outline)
 
 
-def _footprint(solids, z_lo: float, z_hi: float):
+@functools.lru_cache(maxsize=4096)
+def _footprint(solids: tuple, z_lo: float, z_hi: float):
+    """Union of the outlines of `solids` reaching into z_lo < z < z_hi (None if none does); memoised, as
+    the parts of a sweep's variants repeat (shapely geometries are immutable)."""
     polys = [_polygon(s.outline) for s in solids if s.z1 > z_lo and s.z0 < z_hi]
     if not polys:
         return None
@@ -502,7 +504,7 @@ def check_overlaps(layout: Layout) -> None:
         fp = _footprint(stack.solids, -0.5 * b, 0.5 * b)
         if fp is not None:
             items.append((f"stack {stack.name!r}", stack.key, fp))
-    frame = _footprint(layout.frame_solids, -0.5 * b, 0.5 * b)
+    frame = _footprint(tuple(layout.frame_solids), -0.5 * b, 0.5 * b)
     if frame is not None:
         items.append(("the frame", "frame", frame))
     geoms = np.array([fp for _, _, fp in items], dtype=object)
