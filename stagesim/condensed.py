@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stagesim.blas import single_blas_thread
 from stagesim.flexures.root import notch_root_compliance, series_root_stiffness
 from stagesim.flexures.root import transport as shift  # P(d), the rigid-motion transport
 from stagesim.layout import FRAME, Flexure, Layout
@@ -119,6 +120,11 @@ def mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechani
     -------
     MechanismStiffness
     """
+    with single_blas_thread():  # a few hundred unknowns: threads only cost (module blas)
+        return _mechanism_stiffness(layout, elastic, origins)
+
+
+def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> MechanismStiffness:
     bodies = tuple(p.name for p in layout.parts)
     index = {b: i for i, b in enumerate(bodies)}
     nodes = tuple((part, n.name) for part, ep in elastic.items() for n in ep.nodes)

@@ -155,7 +155,7 @@ def format_matrix(matrix: np.ndarray) -> str:
         values = np.diag(a)
     else:
         values = a[np.triu_indices(a.shape[0])]
-    return " ".join(repr(float(v)) for v in values)
+    return " ".join(map(repr, values.tolist()))
 
 
 def parse_matrix(text: str, n: int = 6) -> np.ndarray:

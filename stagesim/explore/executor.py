@@ -15,6 +15,7 @@ import os
 import signal
 from typing import Iterable, Iterator
 
+from stagesim.blas import single_blas_thread
 from stagesim.design import StageDesign
 from stagesim.exceptions import InputError
 
@@ -36,23 +37,6 @@ def available_cores() -> int:
 #: Environment of spawned workers: one BLAS thread each. The matrices (~90 x 90) gain nothing from
 #: threads, and a busy-waiting BLAS thread per worker halves the throughput on a loaded machine.
 _SINGLE_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-
-_CONTROLLER: list = []
-
-
-def single_blas_thread():
-    """Context limiting the loaded BLAS libraries to one thread (threadpoolctl; no-op without it)."""
-    if not _CONTROLLER:
-        try:
-            from threadpoolctl import ThreadpoolController
-        except ImportError:  # pragma: no cover - optional
-            _CONTROLLER.append(None)
-        else:
-            _CONTROLLER.append(ThreadpoolController())  # numpy and scipy are loaded by now
-    if _CONTROLLER[0] is None:  # pragma: no cover
-        return contextlib.nullcontext()
-    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 @contextlib.contextmanager
