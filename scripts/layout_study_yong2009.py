@@ -390,6 +390,15 @@ REFIT_FREE = (
 REFIT_TARGETS = {"first_mode_x_hz": 2730.0, "travel_x_m": 25e-6, "stiffness_ratio_x": 0.20}
 #: One-sided penalty above this band maximum [dB]: the -30 dB goal less the part mesh's few dB of noise.
 REFIT_COUPLING_DB = -36.0
+#: The window refit (``--refit-window``): these targets count only outside a band, the acceptance of issue 14
+#: (f within 3 %, k_s / k_piezo within 0.03) less a margin, so that the travel, still a target, may take the
+#: slack: does a point of the layout meet all three acceptance windows at once?
+REFIT_WINDOWS = {"first_mode_x_hz": (0.98 * 2730.0, 1.02 * 2730.0), "stiffness_ratio_x": (0.175, 0.225)}
+
+
+def _window_residual(value: float, lo: float, hi: float) -> float:
+    """ln(value / lo) below `lo`, ln(value / hi) above `hi`, 0 between."""
+    return float(np.log(value / lo)) if value < lo else float(np.log(value / hi)) if value > hi else 0.0
 
 
 #: The stubby refit (``--refit-stubby``): REFIT_FREE with the lever notches' t/R up to 1.6, the range of the
@@ -418,7 +427,8 @@ class _Budget(Exception):
 
 
 def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None, free=REFIT_FREE,
-          x0=None, fixed: dict | None = None, coupling_penalty: bool = True, diff_step: float = 5e-3) -> dict:
+          x0=None, fixed: dict | None = None, coupling_penalty: bool = True, diff_step: float = 5e-3,
+          windows: dict | None = None) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
     when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
@@ -429,7 +439,8 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
     free parameters with their start and bounds; `x0`: another start (default: the starts in `free`);
     `fixed`: parameters held at these values; `coupling_penalty=False` drops the coupling term (for a start
     well below the threshold, whose mesh noise would otherwise dominate the finite differences);
-    `diff_step`: the relative finite-difference step."""
+    `diff_step`: the relative finite-difference step; `windows`: targets that count only outside a band
+    (:data:`REFIT_WINDOWS`, :func:`_window_residual`)."""
     from scipy.optimize import least_squares
 
     from stagesim.exceptions import StagesimError
@@ -444,7 +455,8 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
         except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
             evaluations.append({"x": list(map(float, x)), "error": str(err)})
             return np.full(len(REFIT_TARGETS) + 1, 10.0)
-        res = [np.log(r[k] / v) for k, v in REFIT_TARGETS.items()]
+        res = [_window_residual(r[k], *windows[k]) if k in (windows or {}) else np.log(r[k] / v)
+               for k, v in REFIT_TARGETS.items()]
         res.append(max(0.0, (r["coupling_yx_band_max_db"] - REFIT_COUPLING_DB) / 10.0) if coupling_penalty else 0.0)
         evaluations.append({"x": list(map(float, x)), "result": r, "cost": 0.5 * float(np.sum(np.square(res)))})
         if progress:
@@ -466,7 +478,7 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
             "evaluations": len(evaluations), "status": status, "targets": REFIT_TARGETS,
             "coupling_penalty_above_db": REFIT_COUPLING_DB if coupling_penalty else None,
             "free": [n for n, *_ in free], "bounds": bounds, "at_bound": at_bound, "fixed": dict(fixed or {}),
-            "diff_step": diff_step}
+            "diff_step": diff_step, "windows": dict(windows or {})}
 
 
 #: Stubby input notches tried at the first refit's best point (``--input-probe``): (t_input, R_input) [m],
@@ -629,6 +641,10 @@ def main(argv=None) -> int:
                         help="with --refit-candidate: start from the best point stored under KEY (default: refit)")
     parser.add_argument("--with-coupling", action="store_true",
                         help="with --refit-candidate: keep the coupling term (merged under 'refit_candidate_coupled')")
+    parser.add_argument("--refit-window", action="store_true",
+                        help="with --refit-candidate: the first mode and k_s / k_piezo count only outside "
+                             "REFIT_WINDOWS (merged under 'refit_window', '_from_<start>' appended unless the start is "
+                             "'refit')")
     parser.add_argument("--refit-stubby", action="store_true",
                         help="only the stubby refit (REFIT_FREE_STUBBY, from the best of --refit; 90 evaluations; "
                              "merged under 'refit_stubby')")
@@ -647,11 +663,11 @@ def main(argv=None) -> int:
         return _store(args.json, "input_probe", input_notch_probe())
     if args.refit_candidate:
         t_in, r_in = CANDIDATE_INPUT
-        key = ("refit_candidate_coupled" if args.with_coupling else "refit_candidate") + (
-            "" if args.start == "refit" else f"_from_{args.start}")
+        key = ("refit_window" if args.refit_window else "refit_candidate_coupled" if args.with_coupling
+               else "refit_candidate") + ("" if args.start == "refit" else f"_from_{args.start}")
         result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=_load(args.json)[args.start]["best"]["x"],
                        fixed={"t_input": t_in, "R_input": r_in}, coupling_penalty=args.with_coupling,
-                       diff_step=2e-2, progress=_progress)
+                       diff_step=2e-2, progress=_progress, windows=REFIT_WINDOWS if args.refit_window else None)
         return _store(args.json, key, result, result["best"])
     if args.refit_stubby:
         first = _load(args.json)["refit"]["best"]["x"]

@@ -4,6 +4,8 @@ reference stage"): the claims the docs make from it, re-measured on the real mod
 Each threshold sits between the documented value and the opposite claim, with the margin stated; the
 numbers are predictions of the lumped model for layouts that are not fitted to the paper."""
 
+import math
+
 import pytest
 
 from conftest import scripts_module
@@ -135,3 +137,13 @@ def test_a_stubby_input_notch_meets_the_frequency_but_not_the_travel(study):
     assert abs(r["stiffness_ratio_x"] - 0.2) < 0.03
     assert r["coupling_yx_band_max_db"] < -35.0
     assert r["travel_x_m"] < 23e-6
+
+
+def test_window_residual_counts_only_outside_the_band(study):
+    """The window refit's residual (docs/model.md, the window refit): zero inside [lo, hi] and at its
+    ends, ln(value / bound) beyond either end, so the refit is pulled back to the nearest end only."""
+    lo, hi = study.REFIT_WINDOWS["first_mode_x_hz"]
+    assert study._window_residual(0.5 * (lo + hi), lo, hi) == 0.0
+    assert study._window_residual(lo, lo, hi) == 0.0 and study._window_residual(hi, lo, hi) == 0.0
+    assert study._window_residual(0.9 * lo, lo, hi) == pytest.approx(math.log(0.9), rel=1e-12)
+    assert study._window_residual(1.1 * hi, lo, hi) == pytest.approx(math.log(1.1), rel=1e-12)
