@@ -409,16 +409,20 @@ REFIT_FREE_STUBBY = tuple(("hinge_ratio", start, lo, 1.6) if name == "hinge_rati
 REFIT_STUBBY_LAYOUT = "strut_long_thin_mid_guided_input"
 
 
-def refit_parameters(x, free=REFIT_FREE) -> dict:
+#: The paper's lever ratio ("approximately 2.5", Sec. II-A): the input arm is the output arm over it.
+LEVER_RATIO = 2.5
+
+
+def refit_parameters(x, free=REFIT_FREE, lever_ratio: float = LEVER_RATIO) -> dict:
     """Design parameters of a vector of the free parameters `free` (REFIT_FREE or REFIT_FREE_STUBBY):
     t_hinge = hinge_ratio R, t_link = link_ratio R, t_input = input_ratio R (stubby refit), the input arm
-    from the output arm at the paper's lever ratio 2.5."""
+    from the output arm at `lever_ratio` (the paper's 2.5 unless set)."""
     v = {name: float(value) for (name, *_), value in zip(free, x)}
     v["t_hinge"] = v.pop("hinge_ratio") * v["R_hinge"]
     v["t_link"] = v.pop("link_ratio") * v["R_hinge"]
     if "input_ratio" in v:
         v["t_input"] = v.pop("input_ratio") * v["R_hinge"]
-    v["input_arm"] = v["output_arm"] / 2.5
+    v["input_arm"] = v["output_arm"] / lever_ratio
     return v
 
 
@@ -428,7 +432,7 @@ class _Budget(Exception):
 
 def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None, free=REFIT_FREE,
           x0=None, fixed: dict | None = None, coupling_penalty: bool = True, diff_step: float = 5e-3,
-          windows: dict | None = None) -> dict:
+          windows: dict | None = None, lever_ratio: float = LEVER_RATIO) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
     when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
@@ -440,7 +444,8 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
     `fixed`: parameters held at these values; `coupling_penalty=False` drops the coupling term (for a start
     well below the threshold, whose mesh noise would otherwise dominate the finite differences);
     `diff_step`: the relative finite-difference step; `windows`: targets that count only outside a band
-    (:data:`REFIT_WINDOWS`, :func:`_window_residual`)."""
+    (:data:`REFIT_WINDOWS`, :func:`_window_residual`); `lever_ratio`: the geometric lever ratio held
+    (:func:`refit_parameters`)."""
     from scipy.optimize import least_squares
 
     from stagesim.exceptions import StagesimError
@@ -451,7 +456,8 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
         if len(evaluations) >= max_evaluations:
             raise _Budget
         try:
-            r = study(name, "elastic", parameters={**refit_parameters(x, free), **(fixed or {})})
+            r = study(name, "elastic", parameters={**refit_parameters(x, free, lever_ratio),
+                                                              **(fixed or {})})
         except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
             evaluations.append({"x": list(map(float, x)), "error": str(err)})
             return np.full(len(REFIT_TARGETS) + 1, 10.0)
@@ -473,12 +479,13 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
     best = min(ok, key=lambda e: e["cost"])
     bounds = {n: [lo, hi] for n, _, lo, hi in free}
     at_bound = [n for (n, _, lo, hi), v in zip(free, best["x"]) if min(v - lo, hi - v) <= 1e-3 * (hi - lo)]
-    return {"layout": name, "start": {"parameters_m": {**refit_parameters(x0, free), **(fixed or {})}, **ok[0]},
-            "best": {"parameters_m": {**refit_parameters(best["x"], free), **(fixed or {})}, **best},
+    return {"layout": name,
+            "start": {"parameters_m": {**refit_parameters(x0, free, lever_ratio), **(fixed or {})}, **ok[0]},
+            "best": {"parameters_m": {**refit_parameters(best["x"], free, lever_ratio), **(fixed or {})}, **best},
             "evaluations": len(evaluations), "status": status, "targets": REFIT_TARGETS,
             "coupling_penalty_above_db": REFIT_COUPLING_DB if coupling_penalty else None,
             "free": [n for n, *_ in free], "bounds": bounds, "at_bound": at_bound, "fixed": dict(fixed or {}),
-            "diff_step": diff_step, "windows": dict(windows or {})}
+            "diff_step": diff_step, "windows": dict(windows or {}), "lever_ratio": lever_ratio}
 
 
 #: Stubby input notches tried at the first refit's best point (``--input-probe``): (t_input, R_input) [m],
@@ -645,6 +652,9 @@ def main(argv=None) -> int:
                         help="with --refit-candidate: the first mode and k_s / k_piezo count only outside "
                              "REFIT_WINDOWS (merged under 'refit_window', '_from_<start>' appended unless the start is "
                              "'refit')")
+    parser.add_argument("--lever-ratio", type=float, default=LEVER_RATIO, metavar="A",
+                        help="with --refit-candidate: the geometric lever ratio held (default 2.5; "
+                             "'_ratio_<A>' appended to the key otherwise)")
     parser.add_argument("--refit-stubby", action="store_true",
                         help="only the stubby refit (REFIT_FREE_STUBBY, from the best of --refit; 90 evaluations; "
                              "merged under 'refit_stubby')")
@@ -664,10 +674,12 @@ def main(argv=None) -> int:
     if args.refit_candidate:
         t_in, r_in = CANDIDATE_INPUT
         key = ("refit_window" if args.refit_window else "refit_candidate_coupled" if args.with_coupling
-               else "refit_candidate") + ("" if args.start == "refit" else f"_from_{args.start}")
+               else "refit_candidate") + ("" if args.start == "refit" else f"_from_{args.start}") + (
+            "" if args.lever_ratio == LEVER_RATIO else f"_ratio_{args.lever_ratio:g}")
         result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=_load(args.json)[args.start]["best"]["x"],
                        fixed={"t_input": t_in, "R_input": r_in}, coupling_penalty=args.with_coupling,
-                       diff_step=2e-2, progress=_progress, windows=REFIT_WINDOWS if args.refit_window else None)
+                       diff_step=2e-2, progress=_progress, windows=REFIT_WINDOWS if args.refit_window else None,
+                       lever_ratio=args.lever_ratio)
         return _store(args.json, key, result, result["best"])
     if args.refit_stubby:
         first = _load(args.json)["refit"]["best"]["x"]
