@@ -432,7 +432,8 @@ class _Budget(Exception):
 
 def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None, free=REFIT_FREE,
           x0=None, fixed: dict | None = None, coupling_penalty: bool = True, diff_step: float = 5e-3,
-          windows: dict | None = None, lever_ratio: float = LEVER_RATIO) -> dict:
+          windows: dict | None = None, lever_ratio: float = LEVER_RATIO,
+          coupling_db: float = REFIT_COUPLING_DB) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
     when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
@@ -445,7 +446,7 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
     well below the threshold, whose mesh noise would otherwise dominate the finite differences);
     `diff_step`: the relative finite-difference step; `windows`: targets that count only outside a band
     (:data:`REFIT_WINDOWS`, :func:`_window_residual`); `lever_ratio`: the geometric lever ratio held
-    (:func:`refit_parameters`)."""
+    (:func:`refit_parameters`); `coupling_db`: where the coupling penalty starts [dB]."""
     from scipy.optimize import least_squares
 
     from stagesim.exceptions import StagesimError
@@ -463,7 +464,7 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
             return np.full(len(REFIT_TARGETS) + 1, 10.0)
         res = [_window_residual(r[k], *windows[k]) if k in (windows or {}) else np.log(r[k] / v)
                for k, v in REFIT_TARGETS.items()]
-        res.append(max(0.0, (r["coupling_yx_band_max_db"] - REFIT_COUPLING_DB) / 10.0) if coupling_penalty else 0.0)
+        res.append(max(0.0, (r["coupling_yx_band_max_db"] - coupling_db) / 10.0) if coupling_penalty else 0.0)
         evaluations.append({"x": list(map(float, x)), "result": r, "cost": 0.5 * float(np.sum(np.square(res)))})
         if progress:
             progress(evaluations[-1])
@@ -483,7 +484,7 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
             "start": {"parameters_m": {**refit_parameters(x0, free, lever_ratio), **(fixed or {})}, **ok[0]},
             "best": {"parameters_m": {**refit_parameters(best["x"], free, lever_ratio), **(fixed or {})}, **best},
             "evaluations": len(evaluations), "status": status, "targets": REFIT_TARGETS,
-            "coupling_penalty_above_db": REFIT_COUPLING_DB if coupling_penalty else None,
+            "coupling_penalty_above_db": coupling_db if coupling_penalty else None,
             "free": [n for n, *_ in free], "bounds": bounds, "at_bound": at_bound, "fixed": dict(fixed or {}),
             "diff_step": diff_step, "windows": dict(windows or {}), "lever_ratio": lever_ratio}
 
@@ -655,6 +656,15 @@ def main(argv=None) -> int:
     parser.add_argument("--lever-ratio", type=float, default=LEVER_RATIO, metavar="A",
                         help="with --refit-candidate: the geometric lever ratio held (default 2.5; "
                              "'_ratio_<A>' appended to the key otherwise)")
+    parser.add_argument("--hinge-ratio-max", type=float, default=None, metavar="T_OVER_R",
+                        help="with --refit-candidate: the upper bound of the pivot's and output hinge's t/R "
+                             "(default REFIT_FREE's 0.8; '_hinges_<T_OVER_R>' appended to the key)")
+    parser.add_argument("--coupling-db", type=float, default=REFIT_COUPLING_DB, metavar="DB",
+                        help="with --refit-candidate --with-coupling: where the coupling penalty starts "
+                             "(default -36; '_coupling_<DB>' appended to the key otherwise)")
+    parser.add_argument("--key", default=None,
+                        help="with --refit-candidate: store the result under KEY instead of the name built "
+                             "from the options")
     parser.add_argument("--refit-stubby", action="store_true",
                         help="only the stubby refit (REFIT_FREE_STUBBY, from the best of --refit; 90 evaluations; "
                              "merged under 'refit_stubby')")
@@ -675,11 +685,16 @@ def main(argv=None) -> int:
         t_in, r_in = CANDIDATE_INPUT
         key = ("refit_window" if args.refit_window else "refit_candidate_coupled" if args.with_coupling
                else "refit_candidate") + ("" if args.start == "refit" else f"_from_{args.start}") + (
-            "" if args.lever_ratio == LEVER_RATIO else f"_ratio_{args.lever_ratio:g}")
+            "" if args.lever_ratio == LEVER_RATIO else f"_ratio_{args.lever_ratio:g}") + (
+            "" if args.hinge_ratio_max is None else f"_hinges_{args.hinge_ratio_max:g}") + (
+            "" if args.coupling_db == REFIT_COUPLING_DB else f"_coupling_{args.coupling_db:g}")
+        key = args.key or key
+        free = REFIT_FREE if args.hinge_ratio_max is None else tuple(
+            (n, x, lo, args.hinge_ratio_max if n == "hinge_ratio" else hi) for n, x, lo, hi in REFIT_FREE)
         result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=_load(args.json)[args.start]["best"]["x"],
                        fixed={"t_input": t_in, "R_input": r_in}, coupling_penalty=args.with_coupling,
                        diff_step=2e-2, progress=_progress, windows=REFIT_WINDOWS if args.refit_window else None,
-                       lever_ratio=args.lever_ratio)
+                       lever_ratio=args.lever_ratio, free=free, coupling_db=args.coupling_db)
         return _store(args.json, key, result, result["best"])
     if args.refit_stubby:
         first = _load(args.json)["refit"]["best"]["x"]
