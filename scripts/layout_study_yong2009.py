@@ -5,6 +5,8 @@
     python scripts/layout_study_yong2009.py --mesh-check | --refit | --refit-stubby | --refit-candidate | --input-probe
     python scripts/layout_study_yong2009.py --losses
     python scripts/layout_study_yong2009.py --write-candidate FILE
+    python scripts/layout_study_yong2009.py --refit-candidate [--with-coupling] [--refit-window] [--start KEY]
+        [--lever-ratio A] [--hinge-ratio-max T_OVER_R] [--coupling-db DB] [--key KEY]
 
 What it computes
 ----------------
