@@ -6,7 +6,7 @@
     python scripts/layout_study_yong2009.py --losses
     python scripts/layout_study_yong2009.py --write-candidate FILE
     python scripts/layout_study_yong2009.py --refit-candidate [--with-coupling] [--refit-window] [--start KEY]
-        [--lever-ratio A] [--hinge-ratio-max T_OVER_R] [--coupling-db DB] [--key KEY]
+        [--lever-ratio A] [--hinge-ratio-max T_OVER_R] [--coupling-db DB] [--window-weight W] [--key KEY]
 
 What it computes
 ----------------
@@ -435,7 +435,7 @@ class _Budget(Exception):
 def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, progress=None, free=REFIT_FREE,
           x0=None, fixed: dict | None = None, coupling_penalty: bool = True, diff_step: float = 5e-3,
           windows: dict | None = None, lever_ratio: float = LEVER_RATIO,
-          coupling_db: float = REFIT_COUPLING_DB) -> dict:
+          coupling_db: float = REFIT_COUPLING_DB, window_weight: float = 1.0) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
     when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
@@ -448,7 +448,8 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
     well below the threshold, whose mesh noise would otherwise dominate the finite differences);
     `diff_step`: the relative finite-difference step; `windows`: targets that count only outside a band
     (:data:`REFIT_WINDOWS`, :func:`_window_residual`); `lever_ratio`: the geometric lever ratio held
-    (:func:`refit_parameters`); `coupling_db`: where the coupling penalty starts [dB]."""
+    (:func:`refit_parameters`); `coupling_db`: where the coupling penalty starts [dB]; `window_weight`: the
+    factor on the window residuals (above 1 the windows act more like constraints)."""
     from scipy.optimize import least_squares
 
     from stagesim.exceptions import StagesimError
@@ -464,7 +465,7 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
         except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
             evaluations.append({"x": list(map(float, x)), "error": str(err)})
             return np.full(len(REFIT_TARGETS) + 1, 10.0)
-        res = [_window_residual(r[k], *windows[k]) if k in (windows or {}) else np.log(r[k] / v)
+        res = [window_weight * _window_residual(r[k], *windows[k]) if k in (windows or {}) else np.log(r[k] / v)
                for k, v in REFIT_TARGETS.items()]
         res.append(max(0.0, (r["coupling_yx_band_max_db"] - coupling_db) / 10.0) if coupling_penalty else 0.0)
         evaluations.append({"x": list(map(float, x)), "result": r, "cost": 0.5 * float(np.sum(np.square(res)))})
@@ -488,7 +489,8 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
             "evaluations": len(evaluations), "status": status, "targets": REFIT_TARGETS,
             "coupling_penalty_above_db": coupling_db if coupling_penalty else None,
             "free": [n for n, *_ in free], "bounds": bounds, "at_bound": at_bound, "fixed": dict(fixed or {}),
-            "diff_step": diff_step, "windows": dict(windows or {}), "lever_ratio": lever_ratio}
+            "diff_step": diff_step, "windows": dict(windows or {}), "window_weight": window_weight,
+            "lever_ratio": lever_ratio}
 
 
 #: Stubby input notches tried at the first refit's best point (``--input-probe``): (t_input, R_input) [m],
@@ -664,6 +666,8 @@ def main(argv=None) -> int:
     parser.add_argument("--coupling-db", type=float, default=REFIT_COUPLING_DB, metavar="DB",
                         help="with --refit-candidate --with-coupling: where the coupling penalty starts "
                              "(default -36; '_coupling_<DB>' appended to the key otherwise)")
+    parser.add_argument("--window-weight", type=float, default=1.0, metavar="W",
+                        help="with --refit-window: the factor on the window residuals (default 1)")
     parser.add_argument("--key", default=None,
                         help="with --refit-candidate: store the result under KEY instead of the name built "
                              "from the options")
@@ -696,7 +700,8 @@ def main(argv=None) -> int:
         result = refit(REFIT_STUBBY_LAYOUT, max_evaluations=45, x0=_load(args.json)[args.start]["best"]["x"],
                        fixed={"t_input": t_in, "R_input": r_in}, coupling_penalty=args.with_coupling,
                        diff_step=2e-2, progress=_progress, windows=REFIT_WINDOWS if args.refit_window else None,
-                       lever_ratio=args.lever_ratio, free=free, coupling_db=args.coupling_db)
+                       lever_ratio=args.lever_ratio, free=free, coupling_db=args.coupling_db,
+                       window_weight=args.window_weight)
         return _store(args.json, key, result, result["best"])
     if args.refit_stubby:
         first = _load(args.json)["refit"]["best"]["x"]
