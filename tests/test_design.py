@@ -163,6 +163,12 @@ BAD = [
     ("simulation.flexure_mass", "middle", "simulation.flexure_mass", "unknown flexure mass placement"),
     ("simulation.part_mesh_refinement", 0.5, "simulation.part_mesh_refinement", "is not in 1 .. 4"),
     ("extra", 1, "extra", "unknown key"),
+    # Names become MuJoCo names and the flexure element's space-separated site lists (found by the fuzz test:
+    # a flexure named '2 * R_hinge' reached the plugin as three site names).
+    ("templates.axis.flexures.guide_support_pos.name", "2 * R_hinge", "templates.axis.flexures[5].name",
+     "contains whitespace"),
+    ("parts.0.name", "the platform", "parts[0].name", "contains whitespace"),
+    ("use.1.prefix", "y\t", "use[1].prefix", "contains whitespace"),
 ]
 
 

@@ -130,7 +130,16 @@ def _item_name(item, key: str) -> str:
     name = item.get("name")
     if not isinstance(name, str) or not name:
         raise DesignError(f"{key}.name", "missing required key (a name, a non-empty string)")
+    _check_one_word(name, f"{key}.name")
     return name
+
+
+def _check_one_word(text: str, key: str) -> None:
+    """Item names (and use prefixes) become the names of the model's bodies, joints and sites, and a
+    flexure element lists its sites separated by spaces: no whitespace in them."""
+    if any(c.isspace() for c in text):
+        raise DesignError(key, f"{text!r} contains whitespace; a name is one word (it names the model's bodies, "
+                               "joints and sites)")
 
 
 def _items(container: dict, kind: str, key: str) -> list:
@@ -190,6 +199,7 @@ def expand(data: dict, scope: Mapping[str, float]) -> list[Placement]:
         prefix = use.get("prefix", "")
         if not isinstance(prefix, str):
             raise DesignError(f"use[{i}].prefix", f"must be a string, got {prefix!r}")
+        _check_one_word(prefix, f"use[{i}].prefix")
         label = use.get("name", prefix or tname)
         if not isinstance(label, str) or not label:
             raise DesignError(f"use[{i}].name", f"must be a non-empty string, got {label!r}")
