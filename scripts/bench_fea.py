@@ -21,7 +21,7 @@ Prints one JSON object:
   docs/model.md §8), against the same FEA runs (the FEA does not depend on either setting). Its
   condensations are read from the cache (made first if missing: a minute per part); with rigid parts
   the default stage is about 15 % off in plane, so the goal "1000x at <= 3 %" is judged here
-  (``goal_met_2d``).
+  (``goal_met_2d``: against the faster of the two 2-D runs, the smaller ratio).
 
 Imports (MuJoCo, scikit-fem, gmsh) are timed once, apart. On this project's machine the FEA needs
 ``PYPARDISO_MKL_RT`` pointing at ``libmkl_rt.so`` when Python runs without its site initialisation (as
@@ -138,7 +138,8 @@ def bench_fea(design_path=None, repeats: int = 7, three_d: bool = True, part_mod
         "elastic": {"lumped_s": elastic_s, "lumped_min_s": min(elastic_times), "ratio": elastic_ratio,
                     "check": elastic_check},
         "goal_ratio_2d": 1000.0, "goal_error_2d": 0.03,
-        "goal_met_2d": bool(elastic_ratio["plane_stress"] >= 1000.0
+        # Against one 2-D run, the faster of the two (the smaller ratio): the strict reading of the goal.
+        "goal_met_2d": bool(min(elastic_ratio["plane_stress"], elastic_ratio["plane_strain"]) >= 1000.0
                             and elastic_check["2d"]["max_in_plane_error_rel"] <= 0.03),
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
     }

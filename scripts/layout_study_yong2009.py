@@ -436,8 +436,9 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
           x0=None, fixed: dict | None = None, coupling_penalty: bool = True, diff_step: float = 5e-3,
           windows: dict | None = None, lever_ratio: float = LEVER_RATIO,
           coupling_db: float = REFIT_COUPLING_DB, window_weight: float = 1.0) -> dict:
-    """Least squares of ln(model / target) over REFIT_TARGETS, plus (band max - REFIT_COUPLING_DB) / 10 dB
-    when positive, on the free parameters REFIT_FREE, elastic parts. Exploratory (issue 14's refit is not
+    """Least squares of ln(model / target) over REFIT_TARGETS (or the window residual, times
+    `window_weight`, for the targets in `windows`), plus (band max - `coupling_db`) / 10 dB when positive,
+    on the free parameters `free`, elastic parts. Exploratory (issue 14's refit is not
     done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
 
     Returns the start and the best evaluated point (parameters and the numbers of :func:`study`), the
@@ -464,7 +465,7 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
                                                               **(fixed or {})})
         except StagesimError as err:  # a variant whose parts overlap: outside the feasible region
             evaluations.append({"x": list(map(float, x)), "error": str(err)})
-            return np.full(len(REFIT_TARGETS) + 1, 10.0)
+            return np.full(len(REFIT_TARGETS) + 1, 10.0 * max(1.0, window_weight))
         res = [window_weight * _window_residual(r[k], *windows[k]) if k in (windows or {}) else np.log(r[k] / v)
                for k, v in REFIT_TARGETS.items()]
         res.append(max(0.0, (r["coupling_yx_band_max_db"] - coupling_db) / 10.0) if coupling_penalty else 0.0)
@@ -687,13 +688,19 @@ def main(argv=None) -> int:
         return 0
     if args.input_probe:
         return _store(args.json, "input_probe", input_notch_probe())
+    if args.coupling_db != REFIT_COUPLING_DB and not (args.refit_candidate and args.with_coupling):
+        parser.error("--coupling-db needs --refit-candidate --with-coupling")
+    if args.window_weight != 1.0 and not (args.refit_candidate and args.refit_window):
+        parser.error("--window-weight needs --refit-candidate --refit-window")
     if args.refit_candidate:
         t_in, r_in = CANDIDATE_INPUT
-        key = ("refit_window" if args.refit_window else "refit_candidate_coupled" if args.with_coupling
+        window = "refit_window" + ("" if args.with_coupling else "_uncoupled")
+        key = (window if args.refit_window else "refit_candidate_coupled" if args.with_coupling
                else "refit_candidate") + ("" if args.start == "refit" else f"_from_{args.start}") + (
             "" if args.lever_ratio == LEVER_RATIO else f"_ratio_{args.lever_ratio:g}") + (
             "" if args.hinge_ratio_max is None else f"_hinges_{args.hinge_ratio_max:g}") + (
-            "" if args.coupling_db == REFIT_COUPLING_DB else f"_coupling_{args.coupling_db:g}")
+            "" if args.coupling_db == REFIT_COUPLING_DB else f"_coupling_{args.coupling_db:g}") + (
+            "" if args.window_weight == 1.0 else f"_weight_{args.window_weight:g}")
         key = args.key or key
         free = REFIT_FREE if args.hinge_ratio_max is None else tuple(
             (n, x, lo, args.hinge_ratio_max if n == "hinge_ratio" else hi) for n, x, lo, hi in REFIT_FREE)

@@ -83,6 +83,8 @@ def combine(items: list[MassProperties]) -> MassProperties:
     With masses m_i, centres c_i and central inertias I_i: m = sum m_i, c = sum m_i c_i / m and
     I = sum I_i + tr(D) 1 - D with D = sum m_i d_i d_i^T, d_i = c_i - c. One piece is returned as it is.
     """
+    if not items:
+        raise ValueError("no pieces to combine")
     if len(items) == 1:
         return items[0]
     m = np.array([p.mass for p in items])

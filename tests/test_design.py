@@ -287,3 +287,14 @@ def test_design_is_frozen(default_design):
 
 def test_committed_design_loads(default_design):
     assert load_design(DEFAULT_TOML) == default_design
+
+
+def test_template_names_may_hold_spaces(data):
+    """A template's name is only a design key (never a MuJoCo name), so the one-word rule for item names
+    and prefixes (docs/model.md section 1.8) does not apply to it: the design parses the same."""
+    d = copy.deepcopy(data)
+    d["templates"][0]["name"] = "lever axis"
+    for use in d["use"]:
+        use["template"] = "lever axis"
+    renamed = design_from_dict(d)
+    assert [f.name for f in renamed.mechanism.flexures] == [f.name for f in design_from_dict(data).mechanism.flexures]

@@ -124,13 +124,15 @@ class Placement:
         return self.names.get(name, name)
 
 
-def _item_name(item, key: str) -> str:
+def _item_name(item, key: str, one_word: bool = True) -> str:
+    """The `name` of an item (`one_word`: checked for whitespace; a template's name is only a key)."""
     if not isinstance(item, dict):
         raise DesignError(key, f"must be a table, got {item!r}")
     name = item.get("name")
     if not isinstance(name, str) or not name:
         raise DesignError(f"{key}.name", "missing required key (a name, a non-empty string)")
-    _check_one_word(name, f"{key}.name")
+    if one_word:
+        _check_one_word(name, f"{key}.name")
     return name
 
 
@@ -175,7 +177,7 @@ def expand(data: dict, scope: Mapping[str, float]) -> list[Placement]:
     if not isinstance(raw_templates, list):
         raise DesignError("templates", "must be an array of tables ([[templates]])")
     for i, t in enumerate(raw_templates):
-        name = _item_name(t, f"templates[{i}]")
+        name = _item_name(t, f"templates[{i}]", one_word=False)
         for k in t:
             if k not in _TEMPLATE_KEYS:
                 raise DesignError(f"templates.{name}.{k}", f"unknown key (known keys here: {', '.join(_TEMPLATE_KEYS)})")
