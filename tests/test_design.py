@@ -169,6 +169,8 @@ BAD = [
      "contains whitespace"),
     ("parts.0.name", "the platform", "parts[0].name", "contains whitespace"),
     ("use.1.prefix", "y\t", "use[1].prefix", "contains whitespace"),
+    # ... and design keys address items by name between dots (docs/model.md section 1.8).
+    ("templates.axis.flexures.pivot.name", "pivot.1", "templates.axis.flexures[0].name", "contains '.'"),
 ]
 
 

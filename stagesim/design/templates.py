@@ -138,10 +138,13 @@ def _item_name(item, key: str, one_word: bool = True) -> str:
 
 def _check_one_word(text: str, key: str) -> None:
     """Item names (and use prefixes) become the names of the model's bodies, joints and sites, and a
-    flexure element lists its sites separated by spaces: no whitespace in them."""
+    flexure element lists its sites separated by spaces: no whitespace in them; and design keys address
+    items by name between dots (``templates.axis.flexures.pivot.thickness``): no dot either."""
     if any(c.isspace() for c in text):
         raise DesignError(key, f"{text!r} contains whitespace; a name is one word (it names the model's bodies, "
                                "joints and sites)")
+    if "." in text:
+        raise DesignError(key, f"{text!r} contains '.'; design keys address items by name between dots")
 
 
 def _items(container: dict, kind: str, key: str) -> list:
