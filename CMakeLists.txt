@@ -66,6 +66,8 @@ add_subdirectory(stagesim/plugins/irc)
 add_subdirectory(stagesim/plugins/piezo)
 add_subdirectory(stagesim/plugins/flexure)
 
-# The bundled default stage, so that a regular (non-editable) install finds it too: installed as
-# stagesim/models/ inside the package (stagesim.cli.default_design_path looks there after the source tree).
-install(FILES models/yong2009.toml models/yong2009.xml DESTINATION stagesim/models)
+# The bundled stages (the default one and its MJCF among them), so that a regular (non-editable) install
+# finds them too: installed as stagesim/models/ inside the package (stagesim.bundled looks there after the
+# source tree; stagesim.reproduce compares a design with the derived ones there).
+file(GLOB STAGESIM_BUNDLED_STAGES "${CMAKE_CURRENT_SOURCE_DIR}/models/*.toml")
+install(FILES ${STAGESIM_BUNDLED_STAGES} models/yong2009.xml DESTINATION stagesim/models)

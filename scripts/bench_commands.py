@@ -1,6 +1,6 @@
 """Wall time of whole stagesim commands with spring elements and with the weld formulation (issue 15).
 
-    python scripts/bench_commands.py [--design models/yong2009.toml] [--reproduce] [--out DIR]
+    python scripts/bench_commands.py [--design models/yong2009_mixed.toml] [--reproduce] [--out DIR]
 
 Prints one JSON object. Each command runs as a user runs it (a subprocess of the installed ``stagesim``),
 once on the design as it is ("spring": spring elements at the chosen timestep) and once on a copy whose
@@ -71,7 +71,8 @@ def bench_commands(design: Path, reproduce: bool = False, out: Path | None = Non
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--design", default=str(ROOT / "models" / "yong2009.toml"))
+    parser.add_argument("--design", default=str(ROOT / "models" / "yong2009_mixed.toml"),
+                        help="design with rigid parts (welds need them; default: the first layout)")
     parser.add_argument("--reproduce", action="store_true", help="also time stagesim reproduce (minutes)")
     parser.add_argument("--out", default=None, help="folder for reproduce outputs (default: a temporary one)")
     args = parser.parse_args(argv)

@@ -3,7 +3,8 @@
     python scripts/bench_design.py [--variants N] [--workers 1,2] [--repeats R]
                                    [--baseline DIR [--baseline-key KEY]]
 
-Prints one JSON object. A sweep of the lever pivot thickness (both axes) of the default stage is timed
+Prints one JSON object. A sweep of the lever pivot thickness (both axes) of the first layout
+(models/yong2009_mixed.toml, rigid parts; the default stage before issue 14) is timed
 serially (this process) and on warm pools of local worker processes (start-up timed separately); the
 rate is the best of `repeats` runs, which on a shared machine is the least disturbed one.
 
@@ -37,7 +38,9 @@ try:
     from stagesim.explore.design_sweep import run_sweep
 except ImportError:  # code before the module renames of issue 12
     from stagesim.explore.sweep import run_sweep
-design = load_design(sys.argv[1] + "/models/yong2009.toml")
+import os
+_design = sys.argv[1] + "/models/yong2009_mixed.toml"
+design = load_design(_design if os.path.exists(_design) else sys.argv[1] + "/models/yong2009.toml")
 variables = [parse_vary(sys.argv[2] + "=0.8e-3:2.0e-3:" + sys.argv[3], design)]
 run_sweep(design, [parse_vary(sys.argv[2] + "=0.8e-3:2.0e-3:3", design)])  # warm-up
 t0 = time.perf_counter()
@@ -87,7 +90,8 @@ def bench_design(design_path: str | os.PathLike | None = None, variants: int = 2
     from stagesim.explore.design_sweep import run_sweep
     from stagesim.stage import build_stage
 
-    path = Path(design_path) if design_path else ROOT / "models" / "yong2009.toml"
+    # The first layout (rigid parts): a variant of the reference stage re-condenses its elastic parts.
+    path = Path(design_path) if design_path else ROOT / "models" / "yong2009_mixed.toml"
     design = load_design(path)
     variables = [parse_vary(f"{PIVOT_KEY}=0.8e-3:2.0e-3:{variants}", design)]
     build_s = median_time(lambda: build_stage(design), 9)

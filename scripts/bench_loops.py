@@ -1,6 +1,6 @@
 """Loop-closing flexures as spring elements vs ghost bodies and welds, measured side by side (issue 15).
 
-    python scripts/bench_loops.py [--design models/yong2009.toml] [--repeats R] [--nstep N]
+    python scripts/bench_loops.py [--design models/yong2009_mixed.toml] [--repeats R] [--nstep N]
 
 Prints one JSON object. The same design is built twice, once per formulation (``simulation.loops``):
 "spring" at its chosen timestep and "weld" at its 1 us. Step times are the minimum over `repeats`
@@ -119,7 +119,8 @@ def rollout_scaling(design, nstep: int = 20000, threads=(1, 2), repeats: int = 3
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--design", default=str(ROOT / "models" / "yong2009.toml"))
+    parser.add_argument("--design", default=str(ROOT / "models" / "yong2009_mixed.toml"),
+                        help="design with rigid parts (welds need them; default: the first layout)")
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--nstep", type=int, default=4000)
     args = parser.parse_args(argv)

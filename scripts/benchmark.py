@@ -9,6 +9,11 @@ formulations (scripts/bench_commands.py), ``--reproduce`` includes ``stagesim re
 in the same run (``design_sweep.ratio_vs_baseline_serial``; issue 12). ``--fea``
 adds the lumped evaluation against the 2-D continuum FEA of the same design (scripts/bench_fea.py;
 ``--fea-3d`` also the 3-D FEA: minutes, several GB; issue 13).
+
+The formulation comparisons (spring elements vs welds: loops, commands) and the design-sweep rate run on
+``--rigid-design`` (default the first layout, models/yong2009_mixed.toml): welds need rigid parts, and a
+sweep of the reference stage's elastic parts condenses them again for every variant (seconds each). The
+rest (build, step, sweeps, plugin, scan, recording, FEA) runs on ``--design``, the reference stage.
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--design", default=str(ROOT / "models" / "yong2009.toml"))
+    parser.add_argument("--rigid-design", default=str(ROOT / "models" / "yong2009_mixed.toml"),
+                        help="stage with rigid parts for spring vs weld and the design-sweep rate")
     parser.add_argument("--commands", action="store_true", help="time whole commands, spring vs weld")
     parser.add_argument("--reproduce", action="store_true", help="with --commands: include stagesim reproduce")
     parser.add_argument("--baseline", default=None, metavar="DIR",
@@ -80,12 +87,14 @@ def main(argv=None) -> int:
     noise = noise_sweep(stage, cfg)
     noise_wall_s = time.perf_counter() - t0
 
-    loops = bench_loops(design, repeats=max(5, args.repeats // 2))
-    threads = rollout_scaling(design)
+    rigid_path = Path(args.rigid_design)
+    rigid = load_design(rigid_path)
+    loops = bench_loops(rigid, repeats=max(5, args.repeats // 2))
+    threads = rollout_scaling(rigid)
     plugin = bench_plugin(stage, nstep=2000, repeats=max(3, args.repeats // 3))
-    designs = bench_design(str(path), variants=100, workers=(1, 2), repeats=2, baseline=args.baseline,
+    designs = bench_design(str(rigid_path), variants=100, workers=(1, 2), repeats=2, baseline=args.baseline,
                            baseline_key=args.baseline_key)
-    commands = bench_commands(path, reproduce=args.reproduce) if args.commands else None
+    commands = bench_commands(rigid_path, reproduce=args.reproduce) if args.commands else None
     scan = bench_scan(duration_s=0.1, design=path)
     recording = bench_recording(stage, duration_s=0.1, repeats=2, design_path=path)
     fea = bench_fea(str(path), three_d=args.fea_3d) if args.fea else None
@@ -96,6 +105,8 @@ def main(argv=None) -> int:
         "python": platform.python_version(),
         "machine": platform.machine(),
         "repeats": args.repeats,
+        "design": str(path),
+        "rigid_design": str(rigid_path),
         "build_from_toml_s": build_s,
         "statics_plus_10_modes_s": analysis_s,
         "designs_per_second_build_statics_modes": 1.0 / (build_s + analysis_s),

@@ -10,7 +10,8 @@
 
 What it computes
 ----------------
-Nine lever layouts of the reference stage, each built from ``models/yong2009.toml`` by editing its design
+Nine lever layouts of the reference stage, each built from ``models/yong2009_mixed.toml`` (the first inferred
+layout, the default stage until issue 14; models/yong2009.toml is now the decoupled one) by editing its design
 data (:data:`LAYOUTS`; the dimensions stay the committed ones unless a layout says otherwise), with the
 elastic-part model's settings (``leaf_model = "timoshenko_3d"``, ``flexure_mass = "ends"``), once with
 rigid and once with elastic parts (``simulation.parts``). For each: the first in-plane modes of both axes
@@ -80,10 +81,11 @@ from stagesim.design.write import set_value
 from stagesim.modes import compute_modes, in_plane_stage_mode, twist_mode
 from stagesim.stage import build_stage
 from stagesim.statics import compute_statics
-from stagesim.sweep import low_frequency_coupling_db, stage_plant
+from stagesim.sweep import band_coupling_db, low_frequency_coupling_db, stage_plant
 
 ROOT = Path(__file__).resolve().parents[1]
-DESIGN_FILE = ROOT / "models" / "yong2009.toml"
+#: The first inferred layout (the default stage until issue 14), which every layout here edits.
+DESIGN_FILE = ROOT / "models" / "yong2009_mixed.toml"
 RESULTS = ROOT / "scripts" / "layout_study_yong2009.json"
 #: Output tab of ``front_tab`` [m]: the lateral motion of the output hinge at full stroke changes sign
 #: between 3 and 4 mm at the committed dimensions (elastic parts); 3.5 mm is near its zero.
@@ -337,17 +339,14 @@ def study(name: str, parts: str, data: dict | None = None, parameters: dict | No
     mx, my = in_plane_stage_mode(modal, "x"), in_plane_stage_mode(modal, "y")
     x = compute_statics(stage).axes["x"]
     plant = stage_plant(stage)
-    f = np.logspace(1, np.log10(BAND_FACTOR * mx.frequency_hz), 4000)
-    g = plant.frequency_response(f)
-    ratio_db = 20 * np.log10(np.abs(g[:, 1, 0] / g[:, 0, 0]))
-    k = int(np.argmax(ratio_db))
+    band_max_db, band_max_hz = band_coupling_db(plant, BAND_FACTOR * mx.frequency_hz)["y:x"]
     return {
         "first_mode_x_hz": mx.frequency_hz, "first_mode_y_hz": my.frequency_hz,
         "x_mode_direction_deg": mx.platform_direction_deg,
         "travel_x_m": x.travel, "stiffness_ratio_x": x.structure_stiffness_ratio,
         "amplification_effective_x": x.amplification_effective, "cross_axis_x": x.cross_axis_ratio,
         "coupling_yx_low_db": low_frequency_coupling_db(plant)["y:x"],
-        "coupling_yx_band_max_db": float(ratio_db[k]), "coupling_yx_band_max_at_hz": float(f[k]),
+        "coupling_yx_band_max_db": band_max_db, "coupling_yx_band_max_at_hz": band_max_hz,
         "lowest_mode": modal.modes[0].label, "lowest_mode_hz": modal.modes[0].frequency_hz,
         "lever_twist_x_hz": twist_mode(modal, "x_lever").frequency_hz,
     }
@@ -438,8 +437,9 @@ def refit(name: str = "strut_long_thin_mid_guided", max_evaluations: int = 90, p
           coupling_db: float = REFIT_COUPLING_DB, window_weight: float = 1.0) -> dict:
     """Least squares of ln(model / target) over REFIT_TARGETS (or the window residual, times
     `window_weight`, for the targets in `windows`), plus (band max - `coupling_db`) / 10 dB when positive,
-    on the free parameters `free`, elastic parts. Exploratory (issue 14's refit is not
-    done): a local fit from the committed dimensions; it shows how near the targets the layout gets.
+    on the free parameters `free`, elastic parts. Exploratory: a local fit from the committed (mixed file's)
+    dimensions; it shows how near the targets the layout gets (scripts/derive_yong2009.py, issue 14's
+    derivation, starts from the best point of one such refit).
 
     Returns the start and the best evaluated point (parameters and the numbers of :func:`study`), the
     number of evaluations (every model evaluation counts, the finite differences too: the fit stops when

@@ -36,6 +36,7 @@ from stagesim.converters import quantise
 from stagesim.exceptions import InputError
 from stagesim.frf import SWEEP_BAND_HZ, FrequencyResponse
 from stagesim.simulate import warning_counts
+from stagesim.timestep import ANALYSER_RATE_HZ
 
 # quantise is re-exported: the analyser's ADC is the converter of stagesim.converters.
 __all__ = ["NoiseExperiment", "NoiseRun", "band_limited_noise", "quantise", "run_noise_experiment",
@@ -68,7 +69,7 @@ class NoiseExperiment:
 
     band_hz: tuple[float, float] = SWEEP_BAND_HZ
     peak: float = 0.3
-    analyser_rate_hz: float = 50e3
+    analyser_rate_hz: float = ANALYSER_RATE_HZ
     # 5 Hz: a quarter of the first mode's half-power bandwidth 2 zeta f = 22 Hz, so the Hann window
     # does not flatten the peak (at 10 Hz the estimated peak was 2 dB low); 4 averages keep the record
     # at 0.5 s per input.

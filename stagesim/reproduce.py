@@ -8,12 +8,13 @@ unit, source, provenance, acceptance); :func:`write_report` turns the same rows 
 :mod:`stagesim.plots`; computing and plotting stay apart.
 
 Every row says how its simulated number came to be (:data:`PROVENANCE`, explained by :data:`LEGEND`):
-``fitted`` (an input of the default stage's derivation, ``scripts/derive_yong2009.py``), ``calibrated``
-(set from a paper number after the fit), ``predicted`` (a consequence of the model), and for the scans
-with feedforward ``paper method`` (the one-shot model inversion of Sec. V) or ``extension`` (feedforward
-refined from measured trials, which the paper did not use). Only the bundled default stage was fitted
-and calibrated to the paper; on any other design (:attr:`PaperMapping.derived` False) those rows are
-predictions. The summary (:meth:`Reproduction.summary`) lists the predicted and paper-method rows.
+``fitted`` (an input of the design's derivation, ``scripts/derive_yong2009.py`` for the reference stage),
+``calibrated`` (set from a paper number after the fit), ``predicted`` (a consequence of the model), and for
+the scans with feedforward ``paper method`` (the one-shot model inversion of Sec. V) or ``extension``
+(feedforward refined from measured trials, which the paper did not use). Only the bundled stages of
+:data:`DERIVATIONS` (the reference stage and its first layout) were fitted and calibrated to the paper, each
+its own way (:class:`Derivation`: which rows); on any other design (:attr:`PaperMapping.derived` False)
+those rows are predictions. The summary (:meth:`Reproduction.summary`) lists the predicted and paper-method rows.
 
 The paper's numbers refer to its x and y axes and to the lever of its x axis (the twisting mode of
 Fig. 4b). Which axes and part of the stage play those roles is a :class:`PaperMapping`: given, or taken from
@@ -55,7 +56,7 @@ from stagesim.scan.rollout import ScanSettings
 from stagesim.statics import compute_statics
 from stagesim.sweep import model_sweep, noise_sweep
 
-__all__ = ["PaperMapping", "Row", "Acceptance", "Section", "Reproduction", "paper_mapping", "reproduce",
+__all__ = ["PaperMapping", "Derivation", "DERIVATIONS", "design_derivation", "Row", "Acceptance", "Section", "Reproduction", "paper_mapping", "reproduce",
            "write_report", "scan_voltage_report", "loop_voltage_report", "SECTIONS", "PROVENANCE", "LEGEND"]
 
 #: How a row's simulated number came to be (the report's legend, :data:`LEGEND`, explains each word).
@@ -67,14 +68,15 @@ COUNTED = ("predicted", "paper method")
 #: The report's legend, also written into results.json.
 LEGEND = {
     "provenance": {
-        "fitted": "an input of the derivation: scripts/derive_yong2009.py fitted the default stage's free "
-                  "dimensions to this paper number (docs/model.md, Derivation of the default stage), or the row "
-                  "measures such a number another way (the fitted mode in the FRF, the DC gain that is the "
-                  "fitted travel). Agreement shows that the fit held, not that the model predicts the stage.",
-        "calibrated": "set from a paper number after the fit: the damping from Eq. (2), the y-sensor angle from "
-                      "G_yx = -35 dB (Fig. 7), the hysteresis weights from Fig. 8's loop widths "
-                      "(scripts/calibrate_hysteresis.py), the IRC feedthrough D from the paper's D / G(0). "
-                      "Agreement is by construction.",
+        "fitted": "an input of the derivation: the design's derivation script (scripts/derive_yong2009.py for "
+                  "the reference stage) fitted its free dimensions to this paper number, or held it within a "
+                  "window or bound (docs/model.md, Derivation of the reference stage), or the row measures such a "
+                  "number another way (the fitted mode in the FRF, the DC gain that is the fitted travel). "
+                  "Agreement shows that the fit held, not that the model predicts the stage.",
+        "calibrated": "set from a paper number after the fit: the damping from Eq. (2), the sensor angles from "
+                      "G_yx = -35 dB and G_xy = -40 dB (Fig. 7; the first layout: the y sensor only), the "
+                      "hysteresis weights from Fig. 8's loop widths (scripts/calibrate_hysteresis.py), the IRC "
+                      "feedthrough D from the paper's D / G(0). Agreement is by construction.",
         "predicted": "a consequence of the model, used in no fit or calibration. These rows test the model; "
                      "the summary lists them.",
         "paper method": "a scan with the paper's IRC + feedforward, the one-shot inversion of the linear "
@@ -94,9 +96,10 @@ LEGEND = {
 }
 
 #: Added to the legend when the design is not the bundled reference stage.
-NOT_DERIVED = ("This design is not the bundled reference stage (models/yong2009.toml), whose dimensions and "
-               "calibrations were derived from this paper: none of its rows is fitted or calibrated to the paper, "
-               "except the IRC feedthrough D, whose ratio to G(0) the design procedure takes from the paper.")
+NOT_DERIVED = ("This design is not a bundled stage derived from this paper (models/yong2009.toml, the reference "
+               "stage, or models/yong2009_mixed.toml, its first layout), whose dimensions and calibrations were "
+               "fitted to it: none of its rows is fitted or calibrated to the paper, except the IRC feedthrough D, "
+               "whose ratio to G(0) the design procedure takes from the paper.")
 
 
 @dataclass(frozen=True)
@@ -276,6 +279,103 @@ class Reproduction:
         return out
 
 
+def _both_methods(notes: dict) -> dict:
+    """`notes` with every ``{method}`` key written out for the model and the noise method."""
+    return {k.format(method=m): v for k, v in notes.items() for m in ("model", "noise")}
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """What the derivation of a bundled reference stage took from the paper: which rows of the report it
+    fitted and calibrated, and a note per row saying how.
+
+    Attributes
+    ----------
+    design : str
+        The bundled design file it derived (``models/<design>``).
+    script : str
+        The derivation script.
+    fitted : frozenset of str
+        Row keys that are inputs of the fit (or measure a fitted number another way: the fitted mode in
+        the FRF, the DC gain that is the fitted travel).
+    calibrated : frozenset of str
+        Row keys set from a paper number after the fit.
+    notes : dict of str -> str
+        Row key -> how the derivation used it (added to the row's note).
+    text : dict of str -> str
+        Section name -> a paragraph for that section of the report.
+    """
+
+    design: str
+    script: str
+    fitted: frozenset
+    calibrated: frozenset
+    notes: dict = field(default_factory=dict)
+    text: dict = field(default_factory=dict)
+
+    def provenance(self, key: str) -> str:
+        return "fitted" if key in self.fitted else "calibrated" if key in self.calibrated else "predicted"
+
+
+_YX_ROWS = frozenset({"coupling_yx_model_db", "coupling_yx_noise_db"})
+_DAMPING_ROWS = frozenset(f"{fit}_{a}_damping_ratio" for fit in ("second_order", "mode_plus_constant") for a in "xy")
+_X_MODE_ROWS = frozenset({"resonance_x_model_hz", "resonance_x_noise_hz", "dc_gain_x_model_db", "dc_gain_x_noise_db",
+                          "second_order_x_natural_frequency_hz", "mode_plus_constant_x_natural_frequency_hz"})
+_LOOP_ROWS = frozenset({"loop_width_voltage", "loop_width_charge"})
+_COMMON_NOTES = {
+    "first_mode_x_hz": "derivation target (x axis)", "travel_x_m": "derivation target (x axis)",
+    "stiffness_ratio_x": "derivation target (x axis)",
+    "first_mode_y_hz": "the x mechanism turned by 90°; the derivation fitted x only",
+    "travel_y_m": "the x mechanism turned by 90°; the derivation fitted x only",
+    "stiffness_ratio_y": "the x mechanism turned by 90°; the derivation fitted x only",
+    **_both_methods({"resonance_x_{method}_hz": "the fitted x mode",
+                     "dc_gain_x_{method}_db": "the fitted travel / (2.5 um/V x 10 V)",
+                     "peak_x_{method}_db": "with the damping calibrated to Eq. (2)",
+                     "peak_y_{method}_db": "with the damping calibrated to Eq. (2)",
+                     "coupling_yx_{method}_db": "y-sensor angle calibrated to it"}),
+    **{f"{fit}_x_natural_frequency_hz": "the fitted x mode" for fit in ("second_order", "mode_plus_constant")},
+    **{k: "the model's damping is Eq. (2)'s zeta at 2737 Hz" for k in _DAMPING_ROWS},
+    **{k: "play weights calibrated to it (scripts/calibrate_hysteresis.py)" for k in _LOOP_ROWS},
+}
+
+_BAND_MAX_ROWS = frozenset({"coupling_yx_max_model_db", "coupling_yx_max_noise_db"})
+
+#: The derivations of the bundled stages fitted to the paper, by design file name.
+DERIVATIONS = {d.design: d for d in (
+    Derivation(
+        design="yong2009.toml", script="scripts/derive_yong2009.py",
+        fitted=frozenset({"first_mode_x_hz", "travel_x_m", "stiffness_ratio_x"}) | _X_MODE_ROWS | _BAND_MAX_ROWS,
+        calibrated=_YX_ROWS | frozenset({"coupling_xy_model_db", "coupling_xy_noise_db"}) | _DAMPING_ROWS | _LOOP_ROWS,
+        notes={**_COMMON_NOTES,
+               "first_mode_x_hz": "derivation constraint: within 2675-2785 Hz (x axis)",
+               "stiffness_ratio_x": "derivation constraint: within 0.175-0.225 (x axis)",
+               "travel_x_m": "derivation objective: as near 25 um as the constraints allow (x axis)",
+               "lever_twist_x_hz": "reported by the derivation, not fitted (the lumped twist is 7-8 % above a 3-D "
+                                   "FEA, issue 13)",
+               **_both_methods({"coupling_xy_{method}_db": "x-sensor angle calibrated to it",
+                                "coupling_yx_max_{method}_db": "derivation constraint: the model's at or below "
+                                                               "-33 dB"})},
+        text={"modes_statics": "The derivation (scripts/derive_yong2009.py) fits the travel with the first mode "
+                               "and k_s / k_piezo held within windows, and reports the Fig. 4 twist modes "
+                               "without fitting them (docs/model.md, Derivation of the reference stage)."}),
+    Derivation(
+        design="yong2009_mixed.toml", script="scripts/derive_yong2009_mixed.py",
+        fitted=frozenset({"first_mode_x_hz", "travel_x_m", "stiffness_ratio_x", "lever_twist_x_hz",
+                          "cross_axis_x", "cross_axis_y"}) | _X_MODE_ROWS,
+        calibrated=_YX_ROWS | _DAMPING_ROWS | _LOOP_ROWS,
+        notes={**_COMMON_NOTES,
+               "cross_axis_x": "the derivation keeps both at or below 1.5 % (inequality)",
+               "cross_axis_y": "the derivation keeps both at or below 1.5 % (inequality)",
+               "lever_twist_x_hz": "derivation target",
+               **_both_methods({"coupling_xy_{method}_db": "geometry (no x-sensor angle)",
+                                "coupling_yx_max_{method}_db": "first two modes mixed (docs/model.md)"})},
+        text={"modes_statics": "The derivation's other target, the lever twist with beam hinges (5.62 kHz, "
+                               "Fig. 4a), is computed on a variant of the design that only "
+                               "scripts/derive_yong2009_mixed.py builds; it is not recomputed here (docs/model.md, "
+                               "The first layout)."}),
+)}
+
+
 @dataclass(frozen=True)
 class PaperMapping:
     """Which parts of the stage the paper's numbers refer to.
@@ -286,35 +386,40 @@ class PaperMapping:
         The stage's axes that are the paper's x and y axes.
     x_lever : str or None
         The part whose twisting mode is the paper's x-lever twisting mode (Fig. 4b); None leaves the row out.
-    derived : bool
-        The stage is the reference stage whose dimensions were fitted, and whose damping, sensor and
-        hysteresis were calibrated, to the paper (``scripts/derive_yong2009.py``): its rows are labelled
-        ``fitted`` and ``calibrated`` where they are. False: those rows are predictions.
+    derivation : Derivation or None
+        The stage is a bundled stage whose dimensions were fitted, and whose damping, sensors and
+        hysteresis were calibrated, to the paper (:data:`DERIVATIONS`): its rows are labelled ``fitted``
+        and ``calibrated`` where the derivation says. None: every such row is a prediction.
     """
 
     x: str
     y: str
     x_lever: str | None = None
-    derived: bool = False
+    derivation: Derivation | None = None
+
+    @property
+    def derived(self) -> bool:
+        return self.derivation is not None
 
     @property
     def axes(self) -> dict[str, str]:
         """Paper axis name -> stage axis name."""
         return {"x": self.x, "y": self.y}
 
-    def fitted(self) -> str:
-        """The provenance of a row fitted by the derivation: ``fitted`` on the reference stage."""
-        return "fitted" if self.derived else "predicted"
+    def provenance(self, key: str) -> str:
+        """The provenance of row `key`: as the derivation says, ``predicted`` without one."""
+        return "predicted" if self.derivation is None else self.derivation.provenance(key)
 
-    def calibrated(self) -> str:
-        """The provenance of a row calibrated after the fit: ``calibrated`` on the reference stage."""
-        return "calibrated" if self.derived else "predicted"
+    def note(self, key: str, before: str = "") -> str:
+        """`before` with the derivation's note on row `key` (if any) after it, joined by "; "."""
+        extra = "" if self.derivation is None else self.derivation.notes.get(key, "")
+        return "; ".join(t for t in (before, extra) if t)
 
 
 def paper_mapping(stage) -> PaperMapping:
     """The mapping of the module notes, from the stage's declared axes and its mechanism graph.
 
-    `derived` is left False: :func:`reproduce` sets it for the bundled reference stage.
+    `derivation` is left None: :func:`reproduce` sets it for a bundled stage derived from the paper.
 
     Raises
     ------
@@ -340,6 +445,23 @@ def paper_mapping(stage) -> PaperMapping:
     return PaperMapping(x, y, lever)
 
 
+def design_derivation(design_path: str | Path) -> Derivation | None:
+    """The derivation of :data:`DERIVATIONS` whose bundled design file the file at `design_path` holds (the
+    same TOML content; comments and layout aside), None for any other design."""
+    try:
+        data = tomllib.loads(Path(design_path).read_text())
+    except (OSError, ValueError):
+        return None
+    folder = default_design_path().parent
+    for name, derivation in DERIVATIONS.items():
+        try:
+            if data == tomllib.loads((folder / name).read_text()):
+                return derivation
+        except OSError:
+            continue
+    return None
+
+
 def is_reference_design(design_path: str | Path) -> bool:
     """Whether the design file holds the bundled reference stage (``models/yong2009.toml``, the same TOML
     content; comments and layout aside), the one whose dimensions and calibrations come from the paper."""
@@ -363,11 +485,7 @@ def _modes_statics(stage, ctx) -> Section:
     st = compute_statics(stage)
     p = ctx["paper"]
     px, py = p.x, p.y
-    fitted = p.fitted()
-    target = "derivation target (x axis)" if p.derived else ""
-    y_note = "the x mechanism turned by 90°; the derivation fitted x only" if p.derived else ""
-    cross_note = "mechanism only, ideal axes" + ("; the derivation keeps both at or below 1.5 % (inequality)"
-                                                 if p.derived else "")
+    cross_note = "mechanism only, ideal axes"
     if ctx.get("recording") is not None:
         log_modes(ctx["recording"], stage, modal.modes[:10])
     mode_ok = _within_rel(2730.0, 0.05, VALIDATION_MD)
@@ -376,26 +494,28 @@ def _modes_statics(stage, ctx) -> Section:
     cross_ok = Acceptance("< 2 %", "paper, Fig. 9", high=0.02, strict=True)
     rows = [
         Row("first_mode_x_hz", "first in-plane mode, x", 2730.0, in_plane_stage_mode(modal, px).frequency_hz, "Hz",
-            "Sec. IV (measured)", fitted, target, acceptance=mode_ok),
+            "Sec. IV (measured)", p.provenance("first_mode_x_hz"), p.note("first_mode_x_hz"), acceptance=mode_ok),
         Row("first_mode_y_hz", "first in-plane mode, y", 2730.0, in_plane_stage_mode(modal, py).frequency_hz, "Hz",
-            "Sec. IV (measured)", "predicted", y_note, acceptance=mode_ok),
-        Row("travel_x_m", "travel at 100 V, x", 25e-6, st.axes[px].travel, "m", "Sec. III, Fig. 9", fitted, target,
-            acceptance=travel_ok),
-        Row("travel_y_m", "travel at 100 V, y", 25e-6, st.axes[py].travel, "m", "Sec. III, Fig. 9", "predicted",
-            y_note, acceptance=travel_ok),
+            "Sec. IV (measured)", p.provenance("first_mode_y_hz"), p.note("first_mode_y_hz"), acceptance=mode_ok),
+        Row("travel_x_m", "travel at 100 V, x", 25e-6, st.axes[px].travel, "m", "Sec. III, Fig. 9",
+            p.provenance("travel_x_m"), p.note("travel_x_m"), acceptance=travel_ok),
+        Row("travel_y_m", "travel at 100 V, y", 25e-6, st.axes[py].travel, "m", "Sec. III, Fig. 9",
+            p.provenance("travel_y_m"), p.note("travel_y_m"), acceptance=travel_ok),
         Row("stiffness_ratio_x", "k_s / k_piezo, x", 0.20, st.axes[px].structure_stiffness_ratio, "-",
-            "Sec. II-B (design rule)", fitted, target, acceptance=ks_ok),
+            "Sec. II-B (design rule)", p.provenance("stiffness_ratio_x"), p.note("stiffness_ratio_x"),
+            acceptance=ks_ok),
         Row("stiffness_ratio_y", "k_s / k_piezo, y", 0.20, st.axes[py].structure_stiffness_ratio, "-",
-            "Sec. II-B (design rule)", "predicted", y_note, acceptance=ks_ok),
+            "Sec. II-B (design rule)", p.provenance("stiffness_ratio_y"), p.note("stiffness_ratio_y"),
+            acceptance=ks_ok),
         Row("cross_axis_x", "cross-axis motion at full stroke, x drive", 0.02, st.axes[px].cross_axis_ratio, "-",
-            "Fig. 9 (< 2 %)", fitted, cross_note, "<", cross_ok),
+            "Fig. 9 (< 2 %)", p.provenance("cross_axis_x"), p.note("cross_axis_x", cross_note), "<", cross_ok),
         Row("cross_axis_y", "cross-axis motion at full stroke, y drive", 0.02, st.axes[py].cross_axis_ratio, "-",
-            "Fig. 9 (< 2 %)", fitted, cross_note, "<", cross_ok),
+            "Fig. 9 (< 2 %)", p.provenance("cross_axis_y"), p.note("cross_axis_y", cross_note), "<", cross_ok),
     ]
     if p.x_lever is not None:
         rows.append(Row("lever_twist_x_hz", "lever twisting mode, circular hinges, x", 6280.0,
-                        twist_mode(modal, p.x_lever).frequency_hz, "Hz", "Fig. 4b (FEA)", fitted,
-                        f"part {p.x_lever}" + ("; derivation target" if p.derived else ""),
+                        twist_mode(modal, p.x_lever).frequency_hz, "Hz", "Fig. 4b (FEA)",
+                        p.provenance("lever_twist_x_hz"), p.note("lever_twist_x_hz", f"part {p.x_lever}"),
                         acceptance=_within_rel(6280.0, 0.10, VALIDATION_MD)))
     rows += [
         Row("safety_factor_yield", "minimum yield safety factor", None, st.min_safety_factor_yield, "-", "-",
@@ -405,9 +525,7 @@ def _modes_statics(stage, ctx) -> Section:
             "predicted", f"fatigue strength over the peak stress taken as fully reversed (conservative for "
                          f"0-100 V scans), critical flexure {st.critical_flexure}"),
     ]
-    text = ("The derivation's other target, the lever twist with beam hinges (5.62 kHz, Fig. 4a), is computed on a "
-            "variant of the design that only scripts/derive_yong2009.py builds; it is not recomputed here "
-            "(docs/model.md, Achieved vs target)." if p.derived and p.x_lever is not None else "")
+    text = p.derivation.text.get("modes_statics", "") if p.derived and p.x_lever is not None else ""
     return Section("modes_statics", "Modes and statics (Sec. II)", tuple(rows), text=text)
 
 
@@ -423,41 +541,55 @@ def _frequency_response(stage, ctx) -> Section:
     p = ctx["paper"]
     axes = p.axes
     yx, xy = channel_name(axes["y"], axes["x"]), channel_name(axes["x"], axes["y"])
-    # Of the paper's x axis: the first mode and the travel were fitted; the resonance of G_xx is that mode,
-    # the DC gain is the travel / (25 um / 10 V).
-    provenance = {"x": p.fitted(), "y": "predicted"}
-    notes = ({"x": ("the fitted x mode", "the fitted travel / (2.5 um/V x 10 V)"), "y": ("", "")} if p.derived
-             else {"x": ("", ""), "y": ("", "")})
     rows = []
     for method, res in (("model", model), ("noise", noise)):
         s = res.summary
         for a, name in axes.items():
-            rows.append(Row(f"resonance_{a}_{method}_hz", f"dominant resonance, {a} ({method} method)", 2730.0,
-                            s.axes[name].resonance_hz, "Hz", "Sec. IV, Fig. 7", provenance[a], notes[a][0],
+            key = f"resonance_{a}_{method}_hz"
+            rows.append(Row(key, f"dominant resonance, {a} ({method} method)", 2730.0,
+                            s.axes[name].resonance_hz, "Hz", "Sec. IV, Fig. 7", p.provenance(key), p.note(key),
                             acceptance=_within_rel(2730.0, 0.05, VALIDATION_MD)))
-            rows.append(Row(f"peak_{a}_{method}_db", f"peak above DC, {a} ({method} method)", 39.0,
-                            s.axes[name].peak_db, "dB", "Sec. IV (dynamic range)", "predicted",
-                            "with the damping calibrated to Eq. (2)" if p.derived else "",
+            key = f"peak_{a}_{method}_db"
+            rows.append(Row(key, f"peak above DC, {a} ({method} method)", 39.0,
+                            s.axes[name].peak_db, "dB", "Sec. IV (dynamic range)", p.provenance(key), p.note(key),
                             acceptance=Acceptance("35 – 45 dB", VALIDATION_MD, 35.0, 45.0)))
-            rows.append(Row(f"dc_gain_{a}_{method}_db", f"DC gain, {a} ({method} method)", 0.0,
-                            s.axes[name].dc_gain_db, "dB", "Sec. III, Fig. 7", provenance[a], notes[a][1],
+            key = f"dc_gain_{a}_{method}_db"
+            rows.append(Row(key, f"DC gain, {a} ({method} method)", 0.0,
+                            s.axes[name].dc_gain_db, "dB", "Sec. III, Fig. 7", p.provenance(key), p.note(key),
                             acceptance=_within_abs(0.0, 1.0, "dB", VALIDATION_MD)))
-        rows.append(Row(f"coupling_yx_{method}_db", f"low-frequency G_yx / G_xx ({method} method)", -35.0,
-                        s.cross_coupling_db[yx], "dB", "Sec. III, Fig. 7", p.calibrated(),
-                        "y-sensor angle calibrated to it" if p.derived else "",
+        key = f"coupling_yx_{method}_db"
+        rows.append(Row(key, f"low-frequency G_yx / G_xx ({method} method)", -35.0,
+                        s.cross_coupling_db[yx], "dB", "Sec. III, Fig. 7", p.provenance(key), p.note(key),
                         acceptance=_within_abs(-35.0, 5.0, "dB", VALIDATION_MD)))
-        rows.append(Row(f"coupling_xy_{method}_db", f"low-frequency G_xy / G_yy ({method} method)", -40.0,
-                        s.cross_coupling_db[xy], "dB", "Sec. III, Fig. 7", "predicted",
-                        "geometry (no x-sensor angle)" if p.derived else "",
+        key = f"coupling_xy_{method}_db"
+        rows.append(Row(key, f"low-frequency G_xy / G_yy ({method} method)", -40.0,
+                        s.cross_coupling_db[xy], "dB", "Sec. III, Fig. 7", p.provenance(key), p.note(key),
                         acceptance=_within_abs(-40.0, 5.0, "dB", VALIDATION_MD)))
-        rows.append(Row(f"coupling_yx_max_{method}_db", f"largest G_yx / G_xx in band ({method} method)", -35.0,
-                        s.cross_coupling_max_db[yx], "dB", "Sec. III", "predicted",
-                        "first two modes mixed (validation.md)" if p.derived else ""))
+        band_hz = (10.0, BAND_FACTOR * min(s.axes[n].resonance_hz for n in axes.values()))
+        for channel, (o, i), paper_db in (("yx", (axes["y"], axes["x"]), -35.0), ("xy", (axes["x"], axes["y"]), -40.0)):
+            key = f"coupling_{channel}_max_{method}_db"
+            rows.append(Row(key, f"largest G_{channel} / G_{channel[1] * 2}, 10 Hz to {BAND_FACTOR:g} f_1 ({method} "
+                                 "method)", paper_db, band_coupling_max_db(res.frf, o, i, band_hz), "dB",
+                            "Sec. III, Fig. 7 (low frequency)", p.provenance(key),
+                            p.note(key, f"resonances included, to {band_hz[1]:.0f} Hz"),
+                            acceptance=Acceptance("≤ −30 dB", VALIDATION_MD, high=-30.0)))
     fig = "fig07_frf.png"
     save_figure(bode_grid([(noise.frf, "noise method"), (model.frf, "model method")],
                           "Open-loop FRF r -> y (cf. Fig. 7)"), ctx["out"] / fig)
     return Section("frequency_response", "Frequency response (Sec. III, Fig. 7)", tuple(rows), (fig,),
                    {"noise_simulated_s": noise.simulated_s})
+
+
+#: The decoupling band of issue 14's acceptance: 10 Hz to this multiple of the first resonance.
+BAND_FACTOR = 1.2
+
+
+def band_coupling_max_db(frf, output: str, input_: str, band_hz: tuple[float, float]) -> float:
+    """Largest |G_oi / G_ii| [dB] of the FRF's points inside `band_hz` [Hz] (o = `output`, i = `input_`)."""
+    f = frf.frequency_hz
+    inside = (f >= band_hz[0]) & (f <= band_hz[1])
+    o, i = frf.axes.index(output), frf.axes.index(input_)
+    return float(np.max(20 * np.log10(np.abs(frf.response[inside, o, i] / frf.response[inside, i, i]))))
 
 
 def _identification(stage, ctx) -> Section:
@@ -466,19 +598,17 @@ def _identification(stage, ctx) -> Section:
     rows = []
     eq2_wn = math.sqrt(2.958e8) / (2 * math.pi)
     eq2_zeta = 137.6 / (2 * math.sqrt(2.958e8))
-    damping_note = "; the model's damping is Eq. (2)'s zeta at 2737 Hz" if p.derived else ""
     for a, name in p.axes.items():
         i = frf.axes.index(name)
         g = frf.response[:, i, i]
         for name, fit in (("second_order", fit_second_order(frf.frequency_hz, g)),
                           ("mode_plus_constant", fit_mode_plus_constant(frf.frequency_hz, g))):
-            rows.append(Row(f"{name}_{a}_natural_frequency_hz", f"{name.replace('_', ' ')} fit, f_n, {a}", eq2_wn,
-                            fit.natural_frequency_hz, "Hz", "Eq. (2)", p.fitted() if a == "x" else "predicted",
-                            f"fit error {fit.fit_error:.3g}" + ("; the fitted x mode" if a == "x" and p.derived
-                                                                else "")))
-            rows.append(Row(f"{name}_{a}_damping_ratio", f"{name.replace('_', ' ')} fit, zeta, {a}", eq2_zeta,
-                            fit.damping_ratio, "-", "Eq. (2)", p.calibrated(), f"fit error {fit.fit_error:.3g}"
-                            + damping_note))
+            key = f"{name}_{a}_natural_frequency_hz"
+            rows.append(Row(key, f"{name.replace('_', ' ')} fit, f_n, {a}", eq2_wn, fit.natural_frequency_hz, "Hz",
+                            "Eq. (2)", p.provenance(key), p.note(key, f"fit error {fit.fit_error:.3g}")))
+            key = f"{name}_{a}_damping_ratio"
+            rows.append(Row(key, f"{name.replace('_', ' ')} fit, zeta, {a}", eq2_zeta, fit.damping_ratio, "-",
+                            "Eq. (2)", p.provenance(key), p.note(key, f"fit error {fit.fit_error:.3g}")))
     return Section("identification", "Identification from the noise-method FRF (Sec. IV, Eq. (2))", tuple(rows))
 
 
@@ -533,15 +663,14 @@ def _hysteresis(stage, ctx) -> Section:
     # too); a 1 Hz triangle of the full stage takes about a minute per drive (docs/drive.md).
     p = ctx["paper"]
     loops = {d: hysteresis_loop(stage, d, 20.0, p.x) for d in ("voltage", "charge")}
-    how = "; play weights calibrated to it (scripts/calibrate_hysteresis.py)" if p.derived else ""
     rows = [
         Row("loop_width_voltage", "hysteresis loop width, voltage drive", 0.126, loops["voltage"].fraction, "-",
-            "Sec. III, Fig. 8", p.calibrated(),
-            f"20 Hz full-range triangle; drive law alone {loops['voltage'].law_fraction:.4f}{how}",
+            "Sec. III, Fig. 8", p.provenance("loop_width_voltage"),
+            p.note("loop_width_voltage", f"20 Hz full-range triangle; drive law alone {loops['voltage'].law_fraction:.4f}"),
             acceptance=_within_abs(0.126, 0.02, "", DRIVE_MD)),
         Row("loop_width_charge", "hysteresis loop width, charge drive", 0.016, loops["charge"].fraction, "-",
-            "Sec. III, Fig. 8", p.calibrated(),
-            f"20 Hz full-range triangle; drive law alone {loops['charge'].law_fraction:.4f}{how}",
+            "Sec. III, Fig. 8", p.provenance("loop_width_charge"),
+            p.note("loop_width_charge", f"20 Hz full-range triangle; drive law alone {loops['charge'].law_fraction:.4f}"),
             acceptance=_within_abs(0.016, 0.005, "", DRIVE_MD)),
     ]
     fig = "fig08_hysteresis.png"
@@ -757,7 +886,7 @@ def reproduce(stage, design_path: str, out_dir: str | Path, only: list[str] | No
         if n not in names:
             raise InputError("--only", f"unknown section {n!r} (known: {', '.join(names)})")
     if paper is None:
-        paper = dataclasses.replace(paper_mapping(stage), derived=is_reference_design(design_path))
+        paper = dataclasses.replace(paper_mapping(stage), derivation=design_derivation(design_path))
     ctx = {"out": out, "recording": recording, "paper": paper}
     sections = []
     for name, fn in SECTIONS:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,9 +64,14 @@ class Stage:
         return stack.spec if stack.spec is not None else self.design.piezo
 
     def xml(self) -> str:
+        """The MJCF text of the stage. MuJoCo writes 6 significant digits; the timestep is written exactly
+        (``repr``), since the plugins' update rates need it to divide their periods (1.66667e-06 s would
+        make 15 steps 25.00005 us)."""
         if self.spec is None:
             raise ModelError("this stage was loaded from MJCF; it has no spec to write")
-        return self.spec.to_xml()
+        text = self.spec.to_xml()
+        exact = f'timestep="{float(self.model.opt.timestep)!r}"'
+        return re.sub(r'(<option\b[^>]*?)\btimestep="[^"]*"', lambda m: m.group(1) + exact, text, count=1)
 
 
 #: A mode whose squared frequency is below this fraction of the highest one has no stiffness [-]:

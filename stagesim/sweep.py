@@ -28,7 +28,7 @@ from stagesim.plant import Plant, stage_plant
 
 # stage_plant and SWEEP_BAND_HZ are re-exported (defined in stagesim.plant and stagesim.frf).
 __all__ = ["Excitation", "SweepResult", "check_band", "model_sweep", "noise_sweep", "stage_plant",
-           "low_frequency_coupling_db", "mid_range_ctrl", "open_loop_excitation", "SWEEP_BAND_HZ"]
+           "low_frequency_coupling_db", "band_coupling_db", "mid_range_ctrl", "open_loop_excitation", "SWEEP_BAND_HZ"]
 
 
 @dataclass(frozen=True)
@@ -126,6 +126,27 @@ def low_frequency_coupling_db(plant: Plant) -> dict:
     g = plant.dc_gain()
     return {channel_name(o, i): float(20 * np.log10(abs(g[io, ii] / g[ii, ii])))
             for ii, i in enumerate(plant.axes) for io, o in enumerate(plant.axes) if io != ii}
+
+
+def band_coupling_db(plant: Plant, fmax_hz: float, fmin_hz: float = 10.0, points: int = 4000) -> dict:
+    """Largest cross-coupling |G_oi / G_ii| of every ordered pair o != i over `points` log-spaced
+    frequencies in [fmin, fmax] [Hz] of the linear model, keyed ``"o:i"``: ``(ratio_db, at_hz)``.
+
+    Issue 14's decoupling criterion reads it from 10 Hz to 1.2 times the first resonance, resonance
+    included; the grid is fine enough there (4000 points: 0.2 % apart) to resolve a peak of the
+    lightly damped model (half-power width 2 zeta = 0.8 % of its frequency).
+    """
+    check_band(fmin_hz, fmax_hz, points)
+    f = np.logspace(math.log10(fmin_hz), math.log10(fmax_hz), points)
+    g = plant.frequency_response(f)
+    out = {}
+    for ii, i in enumerate(plant.axes):
+        for io, o in enumerate(plant.axes):
+            if io != ii:
+                ratio_db = 20 * np.log10(np.abs(g[:, io, ii] / g[:, ii, ii]))
+                k = int(np.argmax(ratio_db))
+                out[channel_name(o, i)] = (float(ratio_db[k]), float(f[k]))
+    return out
 
 
 def mid_range_ctrl(model: mujoco.MjModel) -> np.ndarray:

@@ -16,8 +16,10 @@ system every mode is its own oscillator, stable for omega h < 2, and oscillating
 * h_accuracy, the largest h whose warping of the n-th mode stays within `tolerance` (0.1 % for the first
   10 modes, so every one of them is within 0.1 % in free vibration);
 
-the smaller of the two, rounded down to an integer fraction of the sampling period 1 / sample_rate_hz so
-that the sampled plugins (IRC controller, drive, ADC/DAC) update on exact steps. It then checks the
+the smaller of the two, rounded down to an integer fraction of the common period of every sampled device:
+the plugins' sampling rate (``simulation.sample_rate_hz``: IRC controller, drive, ADC/DAC) and the noise
+experiment's analyser (:data:`ANALYSER_RATE_HZ`, :class:`stagesim.experiment.NoiseExperiment`), so that each
+updates on exact steps. For 40 kHz and 50 kHz the common period is 1 / lcm = 5 us (200 kHz). It then checks the
 result on the complete linearised step map, damping included: its spectral radius must not exceed 1.
 """
 
@@ -31,7 +33,12 @@ import scipy.linalg
 
 from stagesim.exceptions import AnalysisError
 
-__all__ = ["TimestepChoice", "choose_timestep", "step_matrix", "warped_frequency", "MIN_TIMESTEP"]
+__all__ = ["TimestepChoice", "choose_timestep", "common_period", "step_matrix", "warped_frequency", "MIN_TIMESTEP",
+           "ANALYSER_RATE_HZ"]
+
+#: The noise experiment's default analyser rate [Hz] (the paper's signal analyser band, 0-10 kHz, with margin):
+#: :class:`stagesim.experiment.NoiseExperiment` samples at it, so the chosen timestep divides its period too.
+ANALYSER_RATE_HZ = 50e3
 
 #: Smallest timestep the choice will go down to [s] (1e-8 s: a hundredth of the smallest useful step).
 MIN_TIMESTEP = 1e-8
@@ -62,7 +69,9 @@ class TimestepChoice:
     spectral_radius : float
         Of the linearised step map at h, damping included (<= 1: stable) [-].
     sample_period : float
-        The period h divides [s].
+        The plugins' sampling period, 1 / sample_rate_hz [s].
+    common_period : float
+        The period h divides: that of every rate given (:func:`common_period`) [s].
     """
 
     timestep: float
@@ -75,11 +84,24 @@ class TimestepChoice:
     stability_ratio: float
     spectral_radius: float
     sample_period: float
+    common_period: float
 
     @property
     def steps_per_sample(self) -> int:
         """Physics steps per sampling period."""
         return int(round(self.sample_period / self.timestep))
+
+
+def common_period(rates_hz) -> float:
+    """Shortest period [s] that is a whole number of periods of every rate in `rates_hz` [Hz]: 1 / lcm of the
+    rates. The rates must be whole numbers of hertz (to 1e-9 relative); :class:`ValueError` otherwise."""
+    whole = []
+    for rate in rates_hz:
+        n = round(rate)
+        if not (n >= 1 and abs(rate - n) <= 1e-9 * rate):
+            raise ValueError(f"sampling rate {rate!r} Hz is not a whole number of hertz")
+        whole.append(n)
+    return 1.0 / math.lcm(*whole)
 
 
 def warped_frequency(omega, h: float):
@@ -125,7 +147,7 @@ def step_matrix(linear, h: float) -> np.ndarray:
 
 
 def choose_timestep(linear, n_accurate: int = 10, tolerance: float = 1e-3, stability_fraction: float = 0.8,
-                    sample_rate_hz: float = 40e3) -> TimestepChoice:
+                    sample_rate_hz: float = 40e3, other_rates_hz=(ANALYSER_RATE_HZ,)) -> TimestepChoice:
     """Largest stable timestep keeping the first `n_accurate` modes within `tolerance` (module notes).
 
     Parameters
@@ -139,7 +161,10 @@ def choose_timestep(linear, n_accurate: int = 10, tolerance: float = 1e-3, stabi
     stability_fraction : float
         h_stability = fraction * 2 / omega_max [-], a margin below the undamped limit.
     sample_rate_hz : float
-        h is 1 / (k sample_rate_hz) for the smallest integer k that satisfies both criteria [Hz].
+        The plugins' sampling rate [Hz].
+    other_rates_hz : sequence of float
+        Other sampled devices' rates [Hz] (default: the noise analyser's). h is the common period of all
+        the rates (:func:`common_period`) over the smallest integer k that satisfies both criteria.
 
     Returns
     -------
@@ -160,7 +185,7 @@ def choose_timestep(linear, n_accurate: int = 10, tolerance: float = 1e-3, stabi
     h_stab = stability_fraction * 2.0 / w_top
     h_acc = _accuracy_step(w_n, tolerance) if w_n > 0 else math.inf
     limit = "stability" if h_stab <= h_acc else "accuracy"
-    period = 1.0 / sample_rate_hz
+    period = common_period((sample_rate_hz, *other_rates_hz))
     k = max(1, math.ceil(period / min(h_stab, h_acc) - 1e-9))
     # The undamped criterion is enough unless the explicit (spring-element) damping is heavy: then search
     # smaller steps, k growing by half each time, down to MIN_TIMESTEP.
@@ -176,5 +201,6 @@ def choose_timestep(linear, n_accurate: int = 10, tolerance: float = 1e-3, stabi
     return TimestepChoice(
         timestep=h, limit=limit, top_mode_hz=w_top / (2 * math.pi), accurate_mode_hz=w_n / (2 * math.pi),
         n_accurate=n, tolerance=tolerance, warping_rel=float(warped_frequency(w_n, h) / w_n - 1.0),
-        stability_ratio=0.5 * w_top * h, spectral_radius=rho, sample_period=period,
+        stability_ratio=0.5 * w_top * h, spectral_radius=rho, sample_period=1.0 / sample_rate_hz,
+        common_period=period,
     )

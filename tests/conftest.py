@@ -1,4 +1,6 @@
-"""Shared fixtures: the bundled default stage, built once per test session."""
+"""Shared fixtures: the bundled default stage (the reference stage, models/yong2009.toml) and the first
+inferred layout of it (models/yong2009_mixed.toml, rigid parts: fast to build, and the stage that tests of
+the machinery pinned their numbers on), each built once per test session."""
 
 import importlib
 import os
@@ -21,6 +23,8 @@ def scripts_module(name: str):
         sys.path.insert(0, scripts)
     return importlib.import_module(name)
 DEFAULT_XML = ROOT / "models" / "yong2009.xml"
+#: The first inferred layout of the reference stage (the default until issue 14): rigid parts, modes mixed.
+MIXED_TOML = ROOT / "models" / "yong2009_mixed.toml"
 
 
 @pytest.fixture(scope="session")
@@ -49,3 +53,31 @@ def default_statics(default_stage):
     from stagesim.statics import compute_statics
 
     return compute_statics(default_stage)
+
+
+@pytest.fixture(scope="session")
+def mixed_design():
+    from stagesim.design import load_design
+
+    return load_design(MIXED_TOML)
+
+
+@pytest.fixture(scope="session")
+def mixed_stage(mixed_design):
+    from stagesim.stage import build_stage
+
+    return build_stage(mixed_design)
+
+
+@pytest.fixture(scope="session")
+def mixed_modes(mixed_stage):
+    from stagesim.modes import compute_modes
+
+    return compute_modes(mixed_stage.model, mixed_stage.linear, 20)
+
+
+@pytest.fixture(scope="session")
+def mixed_statics(mixed_stage):
+    from stagesim.statics import compute_statics
+
+    return compute_statics(mixed_stage)

@@ -57,8 +57,11 @@ NAMES = [p.stem for p in MODELS]
 #: ``cross_max``: largest cross-axis ratio where the design intends decoupling (None: not intended or not
 #: checked); ``tagged``: the file marks its numbers as [paper] / [inferred].
 EXPECT = {
-    # Lever ratio 2.5 and cross-axis motion < 2 % (Yong et al. 2009; stagesim.reproduce's rows).
+    # Lever ratio 2.5 and cross-axis motion < 2 % (Yong et al. 2009; stagesim.reproduce's rows); the link of
+    # the decoupled layout carries the lever's output along the drive, so the ratio is the lever's.
     "yong2009": dict(kinematic=2.5, cross_max=0.02, tagged=False),
+    # The first layout of the reference stage: the same paper numbers.
+    "yong2009_mixed": dict(kinematic=2.5, cross_max=0.02, tagged=False),
     # Direct drive: no amplifier (ratio 1); the paper's < 1 % cross-coupling (AIME 2016, abstract).
     "direct_drive_xy": dict(kinematic=1.0, cross_max=0.01, tagged=True),
     # Half-bridge at 5 deg: cot(5 deg) / 2 (models/bridge_xy.toml header). Decoupled by design ("a novel
@@ -91,7 +94,7 @@ def _built(name: str):
 
 def test_models_are_found():
     # The parametrisation below would silently run nothing without them.
-    assert {"yong2009", "direct_drive_xy", "bridge_xy", "single_axis", "xytheta"} <= set(NAMES)
+    assert {"yong2009", "yong2009_mixed", "direct_drive_xy", "bridge_xy", "single_axis", "xytheta"} <= set(NAMES)
 
 
 # ------------------------------------------------------------------------------------------ geometry

@@ -24,12 +24,14 @@ from stagesim.modes import compute_modes
 from stagesim.stage import build_stage
 from stagesim.statics import compute_statics
 
+from conftest import MIXED_TOML
+
 COARSE = {"elements_across": 4, "part_size": 3e-3}
 COARSE_ARGS = ["--elements-across", "4", "--part-size", "3e-3"]
 
 
 def rigid_design(design):
-    """The design with rigid lumped parts (the model the default dimensions were fitted with)."""
+    """The design with rigid lumped parts (the model the first layout's dimensions were fitted with)."""
     sim = design.simulation
     if hasattr(sim, "parts"):
         design = dataclasses.replace(design, simulation=dataclasses.replace(sim, parts="rigid"))
@@ -37,8 +39,8 @@ def rigid_design(design):
 
 
 @pytest.fixture(scope="module")
-def stage(default_design):
-    return build_stage(rigid_design(default_design))
+def stage(mixed_design):
+    return build_stage(rigid_design(mixed_design))
 
 
 @pytest.fixture(scope="module")
@@ -302,11 +304,11 @@ def _cli(argv, capsys=None):
 def test_cli_json_and_figure(cache, same, tmp_path, capsys):
     """The CLI's JSON is the library's (read back from the shared cache) and --plot writes the figure."""
     fig = tmp_path / "check.png"
-    rc = _cli([*COARSE_ARGS, "--cache-dir", str(cache), "--json", "--plot", str(fig)])
+    rc = _cli([str(MIXED_TOML), *COARSE_ARGS, "--cache-dir", str(cache), "--json", "--plot", str(fig)])
     captured = capsys.readouterr()
     assert rc == 0 and captured.err == ""  # --json: no progress
     out = json.loads(captured.out)
-    assert out["design"].endswith("yong2009.toml")
+    assert out["design"].endswith("yong2009_mixed.toml")
     for key in ("reference", "modes", "max_in_plane_error_rel", "statics"):
         assert key in out
     assert out["fea"]["plane_stress"]["cached"] and out["fea"]["plane_strain"]["cached"]
@@ -315,7 +317,7 @@ def test_cli_json_and_figure(cache, same, tmp_path, capsys):
 
 
 def test_cli_table_and_progress(cache, capsys):
-    rc = _cli([*COARSE_ARGS, "--cache-dir", str(cache)])
+    rc = _cli([str(MIXED_TOML), *COARSE_ARGS, "--cache-dir", str(cache)])
     captured = capsys.readouterr()
     assert rc == 0
     assert "stagesim check: plane_stress done: from the cache" in captured.err
@@ -416,3 +418,15 @@ def test_flexure_mass_at_its_ends_gives_a_block_on_two_leaves_its_rotary_inertia
     yaw = [m for m in result.modes if m.label == "output yaw"]
     assert len(yaw) == 1
     assert lowest < yaw[0].error_rel < highest, yaw[0]
+
+
+@pytest.mark.slow
+def test_reference_stage_meets_the_continuum_check(default_stage, tmp_path_factory):
+    """Issue 14's acceptance on the reference plate (models/yong2009.toml, elastic parts): every in-plane mode
+    below 10 kHz within 3 % of the 2-D FEA of the same plate (the mean of plane stress and plane strain, the
+    bounds of a thick plate; default mesh), the first two paired (MAC >= 0.9), and the x travel within 5 %
+    of the FEA's (the statics' acceptance). Predicted: the dimensions were fitted to the paper, not to the FEA."""
+    result = run_check(default_stage, "2d", cache_dir=tmp_path_factory.mktemp("fea-reference"))
+    assert result.max_in_plane_error_rel is not None and result.max_in_plane_error_rel <= 0.03
+    assert all(r.mac is not None and r.mac >= 0.9 for r in result.modes[:2])
+    assert abs(result.statics["x"].travel_error_rel) <= 0.05

@@ -9,7 +9,7 @@ import pytest
 
 from stagesim.cli import main
 
-from conftest import DEFAULT_TOML, DEFAULT_XML
+from conftest import DEFAULT_TOML, DEFAULT_XML, MIXED_TOML
 
 
 def run(args, capsys):
@@ -36,12 +36,17 @@ def test_modes_json_from_toml_and_from_mjcf_agree(capsys):
     code, out, _ = run(["modes", str(DEFAULT_XML), "-n", "5", "--json"], capsys)
     from_xml = json.loads(out)["modes"]
     assert [m["label"] for m in from_toml] == [m["label"] for m in from_xml]
+    f = [m["frequency_hz"] for m in from_toml]
     for a, b in zip(from_toml, from_xml):
         assert set(a) == {"index", "frequency_hz", "label", "part", "motion", "platform_direction_deg",
                           "energy_share"}
         assert sum(a["energy_share"].values()) == pytest.approx(1.0, rel=1e-12)
         assert -90.0 <= a["platform_direction_deg"] < 90.0
-        assert a["platform_direction_deg"] == pytest.approx(b["platform_direction_deg"], abs=1e-3)
+        # The direction of a mode within 0.1 % of another (the reference stage's first pair: 0.02 % apart)
+        # is ill-conditioned: a relative change e of the matrices turns it by about e / split rad, so the
+        # MJCF's 1e-6 rounding may turn it by up to about 0.25 deg (measured 0.006 deg); 1e-3 deg otherwise.
+        near = any(abs(g / a["frequency_hz"] - 1.0) < 1e-3 for g in f if g != a["frequency_hz"])
+        assert a["platform_direction_deg"] == pytest.approx(b["platform_direction_deg"], abs=0.3 if near else 1e-3)
         # MJCF stores 6 significant digits of each stiffness and mass: agreement to ~1e-6.
         assert a["frequency_hz"] == pytest.approx(b["frequency_hz"], rel=1e-5)
 
@@ -76,7 +81,8 @@ def test_build_reports_the_elastic_parts_and_how_the_timestep_was_set(tmp_path, 
     assert code == 0 and data["mechanism_element"] is True and data["loop_elements"] == 0
     assert set(data["elastic_parts"]) == {"lever", "output"}
     welded = tmp_path / "welded.toml"
-    welded.write_text(DEFAULT_TOML.read_text().replace('loops = "spring"', 'loops = "weld"'))
+    # (welds need rigid parts: the first layout, models/yong2009_mixed.toml)
+    welded.write_text(MIXED_TOML.read_text().replace('loops = "spring"', 'loops = "weld"'))
     code, out, _ = run(["build", str(welded), "--json"], capsys)
     data = json.loads(out)
     assert code == 0 and data["loops"] == "weld" and data["timestep_limit"] == "weld formulation default"

@@ -20,12 +20,14 @@ from stagesim.exceptions import DesignError
 from stagesim.layout import build_layout
 from stagesim.stage import build_stage
 
-from conftest import DEFAULT_TOML
+from conftest import DEFAULT_TOML, MIXED_TOML
 
 
 @pytest.fixture(scope="module")
 def data():
-    return tomllib.loads(DEFAULT_TOML.read_text())
+    # The parser's checks are tested on edits of the first layout (models/yong2009_mixed.toml): the keys,
+    # indices and numbers below are its own.
+    return tomllib.loads(MIXED_TOML.read_text())
 
 
 def _edit(data: dict, key: str, value):
@@ -54,9 +56,9 @@ def test_default_design_parses_with_paper_values(default_design):
     assert p["output_arm"] / p["input_arm"] == pytest.approx(2.5, rel=1e-12)
 
 
-def test_templates_place_both_axes(default_design):
+def test_templates_place_both_axes(mixed_design):
     # The y axis is the x axis turned by +90 degrees (Fig. 2): every x item has a y twin at R(90) p.
-    mech = default_design.mechanism
+    mech = mixed_design.mechanism
     flex = {f.name: f for f in mech.flexures}
     for name, f in flex.items():
         if not name.startswith("x_"):
@@ -91,7 +93,8 @@ def test_toml_round_trip_is_exact(default_design):
     assert design_to_dict(again) == design_to_dict(default_design)
 
 
-def test_replace_key_reaches_templates_uses_and_parameters(default_design):
+def test_replace_key_reaches_templates_uses_and_parameters(mixed_design):
+    default_design = mixed_design  # the first layout: three notches per axis share t_hinge
     d = replace_key(default_design, "parameters.t_hinge", 1.2e-3)
     hinges = [f.thickness for f in d.mechanism.flexures if f.kind == "notch"]
     assert hinges == [1.2e-3] * 6
@@ -193,17 +196,19 @@ def test_part_not_connected_to_the_frame(data):
     assert "not connected to the frame" in str(err.value)
 
 
-def test_zero_stiffness_mode_is_refused(default_stage):
+def test_zero_stiffness_mode_is_refused(mixed_stage):
     # Every flexure kind of a design file is stiff in all six DOF, so a flexure missing from a file either
     # disconnects a part (refused above) or leaves it held: a free mode cannot come from a file. The check
-    # is the safety net behind that; it is exercised on the default stage with one lumped stiffness (the
-    # x pivot's rotation about z, and every other flexure's) set to zero, as an ideal pin would be.
+    # is the safety net behind that; it is exercised on the first layout (rigid parts: every flexure a spring
+    # of its own) with one lumped stiffness (the x pivot's rotation about z, and every other flexure's) set
+    # to zero, as an ideal pin would be.
     import dataclasses as dc
 
     from stagesim.linear import linear_system
     from stagesim.mjcf import build_model
     from stagesim.stage import check_supported
 
+    default_stage = mixed_stage
     layout = default_stage.layout
     flexures = []
     for f in layout.flexures:
@@ -223,10 +228,10 @@ def test_zero_stiffness_mode_is_refused(default_stage):
     check_supported(default_stage.model, default_stage.linear, default_stage.design)  # the real stage is held
 
 
-def test_overlapping_parts_are_rejected(default_design):
+def test_overlapping_parts_are_rejected(mixed_design):
     # A 30 mm overhang pushes the y lever's free end into the x lever, in the corner between the axes.
     with pytest.raises(DesignError) as err:
-        build_layout(replace_key(default_design, "parameters.overhang", 30e-3))
+        build_layout(replace_key(mixed_design, "parameters.overhang", 30e-3))
     assert "overlap" in str(err.value) and "m^2" in str(err.value)
 
 

@@ -1,6 +1,6 @@
 """Bad design files on the command line: exit code 2 and one line naming the key (issue 12 acceptance).
 
-Each case edits the default design file's text, runs ``stagesim modes FILE`` through the real entry point
+Each case edits a bundled design file's text (the first layout, models/yong2009_mixed.toml), runs ``stagesim modes FILE`` through the real entry point
 (:func:`stagesim.cli.main`, which builds the stage), and checks that the error is one line naming the key
 the user wrote, never a traceback.
 """
@@ -9,13 +9,13 @@ import pytest
 
 from stagesim.cli import main
 
-from conftest import DEFAULT_TOML
+from conftest import MIXED_TOML
 
-TEXT = DEFAULT_TOML.read_text()
+TEXT = MIXED_TOML.read_text()  # edits of the first layout (models/yong2009_mixed.toml): fast to build
 
 
 def _replace(old: str, new: str) -> str:
-    assert TEXT.count(old) == 1, f"the default file must hold {old!r} exactly once"
+    assert TEXT.count(old) == 1, f"the first-layout file must hold {old!r} exactly once"
     return TEXT.replace(old, new)
 
 

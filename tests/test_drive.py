@@ -229,8 +229,8 @@ def test_quasi_static_1hz_loop_width(calibrated, drive, target, tol):
 
 
 @pytest.mark.slow
-def test_stage_20hz_triangle_loop_widths(default_stage, calibrated):
-    # The default stage itself (44 DOF, 2.5 us): a 1 Hz run would take ~4e5 steps per drive, so a 20 Hz
+def test_stage_20hz_triangle_loop_widths(default_stage, default_statics, calibrated):
+    # The default stage itself (56 DOF, 1.67 us): a 1 Hz run would take ~6e5 steps per drive, so a 20 Hz
     # full-range triangle (Fig. 10: open-loop scans are still accurate at 20 Hz; 2.7 kHz first mode).
     # Still within the acceptance bands; the first-mode ringing the triangle corners excite (~1 % of the
     # range at the corner, zeta = 0.004) adds ~0.15-0.2 percentage points over the drive law alone,
@@ -241,9 +241,12 @@ def test_stage_20hz_triangle_loop_widths(default_stage, calibrated):
     assert charge.fraction == pytest.approx(0.016, abs=0.005)
     assert 0 < voltage.fraction - voltage.law_fraction < 0.004
     assert 0 < charge.fraction - charge.law_fraction < 0.004
-    # Travel: the full-range loop spans the model's 25 um (Fig. 9) with both drives (nominal gain kept).
+    # Travel: the full-range loop spans the model's static travel (24.43 um; within 1 %: the ringing and the
+    # hysteresis' share of the span) with both drives (nominal gain kept), and so the paper's 25 um (Fig. 9)
+    # within issue 14's 5 %.
     for loop in (voltage, charge):
-        assert loop.span == pytest.approx(25e-6, rel=0.01)
+        assert loop.span == pytest.approx(default_statics.axes["x"].travel, rel=0.01)
+        assert loop.span == pytest.approx(25e-6, rel=0.05)
         assert loop.n_current_limited == 0
     # Voltage drive: the voltage spans the rails, the charge is hysteretic; charge drive: the charge
     # spans C_p * 100 V = 1.26 mC and the stack voltage stays below 100 V (Sec. III).

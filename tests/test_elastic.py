@@ -25,14 +25,15 @@ from stagesim.modes import compute_modes
 
 
 @pytest.fixture(scope="module")
-def layout(default_design):
-    return build_layout(default_design)
+def layout(mixed_design):
+    # The first layout (models/yong2009_mixed.toml): rigid parts by its setting, the same plate elastic below.
+    return build_layout(mixed_design)
 
 
 @pytest.fixture(scope="module")
-def elastic_layout(default_design):
-    design = dataclasses.replace(default_design,
-                                 simulation=dataclasses.replace(default_design.simulation, parts="elastic"))
+def elastic_layout(mixed_design):
+    design = dataclasses.replace(mixed_design,
+                                 simulation=dataclasses.replace(mixed_design.simulation, parts="elastic"))
     return build_layout(design)
 
 

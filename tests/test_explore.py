@@ -3,6 +3,10 @@
 The acceptance checks of issue 7 are marked in their docstrings. Numbers from a sweep must be the
 numbers of the single-design commands (`stagesim statics`, `stagesim modes`), which build the model with
 its visual meshes: the sweep builds it without them, so equality here is exact.
+
+The sweeps run on the first layout of the reference stage (models/yong2009_mixed.toml): with rigid parts a
+variant takes milliseconds, where the reference stage's elastic parts are condensed again for every variant
+whose part shapes change (seconds each; docs/design-sweeps.md).
 """
 
 import csv
@@ -27,7 +31,7 @@ from stagesim.explore.keys import key_unit
 from stagesim.modes import compute_modes
 from stagesim.statics import compute_statics
 
-from conftest import DEFAULT_TOML
+from conftest import MIXED_TOML
 
 # The lever pivot of the template `axis`: one key, both uses (x_pivot and y_pivot).
 PIVOT = "templates.axis.flexures.pivot.thickness"
@@ -43,12 +47,12 @@ def run(args, capsys):
 # --------------------------------------------------------------------------------------- build speed-ups
 
 
-def test_analytic_prism_mass_properties_equal_the_mesh_integral(default_stage):
+def test_analytic_prism_mass_properties_equal_the_mesh_integral(mixed_stage):
     # geometry._single integrates the outline exactly (Green's theorem); trimesh integrates the extruded
     # mesh. Both are exact for a prism, so they agree to round-off.
     from stagesim.geometry import _single, solid_mesh
 
-    layout = default_stage.layout
+    layout = mixed_stage.layout
     solids = [s for p in layout.parts for s in p.solids] + [s for f in layout.flexures for s in f.solids]
     for solid in solids:
         mesh = solid_mesh(solid)
@@ -60,24 +64,24 @@ def test_analytic_prism_mass_properties_equal_the_mesh_integral(default_stage):
                                    atol=1e-12 * np.abs(mesh.moment_inertia).max())
 
 
-def test_model_without_visual_meshes_gives_identical_analyses(default_stage, default_statics):
+def test_model_without_visual_meshes_gives_identical_analyses(mixed_stage, mixed_statics):
     from stagesim.explore.evaluate import build_stage_fast
 
-    fast = build_stage_fast(default_stage.design)
-    assert fast.model.ngeom == 0 and default_stage.model.ngeom > 0
-    np.testing.assert_array_equal(fast.linear.mass, default_stage.linear.mass)
-    np.testing.assert_array_equal(fast.linear.stiffness, default_stage.linear.stiffness)
-    assert compute_statics(fast).to_json() == default_statics.to_json()
+    fast = build_stage_fast(mixed_stage.design)
+    assert fast.model.ngeom == 0 and mixed_stage.model.ngeom > 0
+    np.testing.assert_array_equal(fast.linear.mass, mixed_stage.linear.mass)
+    np.testing.assert_array_equal(fast.linear.stiffness, mixed_stage.linear.stiffness)
+    assert compute_statics(fast).to_json() == mixed_statics.to_json()
     a = compute_modes(fast.model, fast.linear, 10)
-    b = compute_modes(default_stage.model, default_stage.linear, 10)
+    b = compute_modes(mixed_stage.model, mixed_stage.linear, 10)
     assert [(m.frequency_hz, m.label) for m in a.modes] == [(m.frequency_hz, m.label) for m in b.modes]
 
 
 # --------------------------------------------------------------------------------------- keys
 
 
-def test_key_patterns(default_design):
-    d = default_design
+def test_key_patterns(mixed_design):
+    d = mixed_design
     assert expand_key(d, PIVOT) == (PIVOT,)
     assert expand_key(d, "templates.*.flexures.pivot.thickness") == (PIVOT,)  # `*`: any one level
     assert expand_key(d, "t_hinge") == ("parameters.t_hinge",)  # a bare name is a parameter
@@ -97,29 +101,29 @@ def _items(design, prefix):
     return [x for x in (*m.parts, *m.flexures, *m.stacks, *m.sensors) if x.name.startswith(prefix)]
 
 
-def test_template_key_changes_every_use_and_only_its_item(default_design):
-    new = apply_values(default_design, {PIVOT: 1.0e-3})
+def test_template_key_changes_every_use_and_only_its_item(mixed_design):
+    new = apply_values(mixed_design, {PIVOT: 1.0e-3})
     thickness = {f.name: f.thickness for f in new.mechanism.flexures}
-    old = {f.name: f.thickness for f in default_design.mechanism.flexures}
+    old = {f.name: f.thickness for f in mixed_design.mechanism.flexures}
     assert thickness["x_pivot"] == thickness["y_pivot"] == 1.0e-3
     assert {k: v for k, v in thickness.items() if not k.endswith("_pivot")} == \
         {k: v for k, v in old.items() if not k.endswith("_pivot")}
-    assert new.mechanism.parts == default_design.mechanism.parts  # the lever keeps its shape
-    assert new == replace_key(default_design, PIVOT, 1.0e-3)
+    assert new.mechanism.parts == mixed_design.mechanism.parts  # the lever keeps its shape
+    assert new == replace_key(mixed_design, PIVOT, 1.0e-3)
     # the parameter the pivot's expression named: all six lever hinges (and the lever's length)
-    hinges = apply_values(default_design, {"parameters.t_hinge": 1.0e-3}).mechanism.flexures
+    hinges = apply_values(mixed_design, {"parameters.t_hinge": 1.0e-3}).mechanism.flexures
     assert sorted(f.name for f in hinges if f.thickness == 1.0e-3) == sorted(
         f"{a}_{h}" for a in "xy" for h in ("pivot", "input_hinge", "output_hinge"))
 
 
-def test_use_key_changes_only_that_use(default_design):
+def test_use_key_changes_only_that_use(mixed_design):
     key = "use.y_.parameters.sensor_misalignment"
-    new = apply_values(default_design, {key: 0.01})
+    new = apply_values(mixed_design, {key: 0.01})
     assert [s.misalignment for s in _items(new, "y_") if s.name == "y_sensor"] == [0.01]
-    assert _items(new, "x_") == _items(default_design, "x_")
+    assert _items(new, "x_") == _items(mixed_design, "x_")
     assert [x for x in _items(new, "y_") if x.name != "y_sensor"] == \
-        [x for x in _items(default_design, "y_") if x.name != "y_sensor"]
-    assert new == replace_key(default_design, key, 0.01)
+        [x for x in _items(mixed_design, "y_") if x.name != "y_sensor"]
+    assert new == replace_key(mixed_design, key, 0.01)
 
 
 @pytest.mark.parametrize("key, value", [
@@ -127,18 +131,18 @@ def test_use_key_changes_only_that_use(default_design):
     ("material.youngs_modulus", 70e9), ("parameters.support_spacing", 0.0025), (PIVOT, 1.0e-3),
     ("use.y_.parameters.sensor_misalignment", 0.0),
 ])
-def test_apply_values_equals_replace_key(default_design, key, value):
-    assert apply_values(default_design, {key: value}) == replace_key(default_design, key, value)
+def test_apply_values_equals_replace_key(mixed_design, key, value):
+    assert apply_values(mixed_design, {key: value}) == replace_key(mixed_design, key, value)
 
 
-def test_apply_values_checks_like_the_design_file(default_design):
+def test_apply_values_checks_like_the_design_file(mixed_design):
     # the error names the template key and the use (`@x_`) whose copy failed
     with pytest.raises(DesignError, match=r"templates.axis.flexures.pivot@x_.thickness: must be > 0 m"):
-        apply_values(default_design, {PIVOT: -1e-3})
+        apply_values(mixed_design, {PIVOT: -1e-3})
     with pytest.raises(DesignError, match=r"must be < 2R"):
-        apply_values(default_design, {PIVOT: 7e-3})
+        apply_values(mixed_design, {PIVOT: 7e-3})
     with pytest.raises(DesignError, match=r"pivot@x_.thickness: must be > 0 m, got -0.001 m \(from 't_hinge'\)"):
-        apply_values(default_design, {"parameters.t_hinge": -1e-3})
+        apply_values(mixed_design, {"parameters.t_hinge": -1e-3})
 
 
 @pytest.mark.parametrize("spec, message", [
@@ -154,21 +158,21 @@ def test_apply_values_checks_like_the_design_file(default_design):
     ("t_hinge=1e-3,abc", "'abc' is not a number"),
     ("t_hinge", "expected KEY="),
 ])
-def test_bad_vary(default_design, spec, message):
+def test_bad_vary(mixed_design, spec, message):
     with pytest.raises(InputError, match=message) as err:
-        parse_vary(spec, default_design)
+        parse_vary(spec, mixed_design)
     assert err.value.key == "--vary"
 
 
-def test_vary_values(default_design):
-    var = parse_vary(f"{PIVOT}=0.8e-3:2e-3:7", default_design)
+def test_vary_values(mixed_design):
+    var = parse_vary(f"{PIVOT}=0.8e-3:2e-3:7", mixed_design)
     assert var.values == (0.0008, 0.001, 0.0012, 0.0014, 0.0016, 0.0018, 0.002)
     assert var.keys == (PIVOT,)
-    var = parse_vary("P2=0.03,0.04", default_design)
+    var = parse_vary("P2=0.03,0.04", mixed_design)
     assert var.values == (0.03, 0.04) and var.keys == ("parameters.P2",)
 
 
-def test_constraints_and_free(default_design):
+def test_constraints_and_free(mixed_design):
     cols = numeric_columns()
     c = parse_constraint("travel_m>=25e-6", cols)
     assert (c.column, c.op, c.bound) == ("travel_m", ">=", 25e-6)
@@ -179,10 +183,10 @@ def test_constraints_and_free(default_design):
     with pytest.raises(InputError, match="expected COLUMN>=VALUE"):
         parse_constraint("travel_m=>1", cols)
     with pytest.raises(InputError, match="must exceed LO"):
-        parse_free("lever_width=3e-2:2e-2", default_design)
+        parse_free("lever_width=3e-2:2e-2", mixed_design)
     with pytest.raises(InputError, match="expected KEY=LO:HI"):
-        parse_free("lever_width=2e-2", default_design)
-    free = parse_free("lever_width=2e-2:3e-2", default_design)
+        parse_free("lever_width=2e-2", mixed_design)
+    free = parse_free("lever_width=2e-2:3e-2", mixed_design)
     assert (free.keys, free.lower, free.upper) == (("parameters.lever_width",), 2e-2, 3e-2)
 
 
@@ -213,14 +217,14 @@ def test_bad_options_exit_2_naming_the_problem(capsys, args, key, text):
 def test_argparse_errors_exit_2(capsys):
     code, _, err = run(["design", "sweep"], capsys)  # --vary is required
     assert code == 2 and "--vary" in err
-    code, _, err = run(["design", "optimize", "--free", "lever_width=0.02:0.03"], capsys)
+    code, _, err = run(["design", "optimize", str(MIXED_TOML), "--free", "lever_width=0.02:0.03"], capsys)
     assert code == 2 and "--maximize" in err
 
 
 # --------------------------------------------------------------------------------------- sweeps
 
 
-def test_pivot_thickness_sweep_matches_single_design_commands(tmp_path, capsys, default_design):
+def test_pivot_thickness_sweep_matches_single_design_commands(tmp_path, capsys, mixed_design):
     """Issue 7 acceptance: 7 lever pivot thicknesses, each row checked against `statics` and `modes`.
 
     Trends of this model (the template's pivot, so the pivot of both axes, 0.8 to 2.0 mm around the default
@@ -231,14 +235,14 @@ def test_pivot_thickness_sweep_matches_single_design_commands(tmp_path, capsys, 
     follows the travel, so the yield safety factor rises with thinner hinges (3.575 at 2.0 mm, 3.715 at
     0.8 mm). Issue 7 expected the opposite two trends; these tests pin what the model gives.
     """
-    code, out, _ = run(["design", "sweep", str(DEFAULT_TOML), "--vary", f"{PIVOT}=0.8e-3:2.0e-3:7",
+    code, out, _ = run(["design", "sweep", str(MIXED_TOML), "--vary", f"{PIVOT}=0.8e-3:2.0e-3:7",
                         "--workers", "1", "--json"], capsys)
     assert code == 0
     data = json.loads(out)
     rows = data["rows"]
     assert [r["status"] for r in rows] == ["ok"] * 7
     for row in rows:
-        statics, modes = _single_design(tmp_path, default_design, row[PIVOT], capsys)
+        statics, modes = _single_design(tmp_path, mixed_design, row[PIVOT], capsys)
         assert row["travel_x_m"] == statics["travel_m"]["x"]
         assert row["travel_y_m"] == statics["travel_m"]["y"]
         assert row["structure_stiffness_ratio_x"] == statics["structure_stiffness_ratio"]["x"]
@@ -273,12 +277,12 @@ def _single_design(tmp_path, base, t, capsys):
     return statics, json.loads(out)["modes"]
 
 
-def test_invalid_variants_become_rows_and_the_sweep_goes_on(default_design, tmp_path):
+def test_invalid_variants_become_rows_and_the_sweep_goes_on(mixed_design, tmp_path):
     """Issue 7: a geometrically invalid variant is a row with its reason."""
-    variables = [parse_vary(f"{PIVOT}=1e-3,7e-3", default_design),
-                 parse_vary("P2=0.012,0.036", default_design)]
+    variables = [parse_vary(f"{PIVOT}=1e-3,7e-3", mixed_design),
+                 parse_vary("P2=0.012,0.036", mixed_design)]
     path = tmp_path / "sweep.csv"
-    result = run_sweep(default_design, variables, workers=1, csv_path=path)
+    result = run_sweep(mixed_design, variables, workers=1, csv_path=path)
     status = [r["status"] for r in result.rows]
     assert status == ["invalid", "ok", "invalid", "invalid"]
     # a 12 mm platform brings the axes' guide supports together: the error names the template key and use
@@ -292,57 +296,57 @@ def test_invalid_variants_become_rows_and_the_sweep_goes_on(default_design, tmp_
     assert rows[1]["first_mode_hz"] == result.rows[1]["first_mode_hz"]  # repr round trip is exact
 
 
-def test_failed_variant_is_a_row(default_design, monkeypatch):
+def test_failed_variant_is_a_row(mixed_design, monkeypatch):
     import stagesim.explore.evaluate as ev
 
     def boom(design, n_modes=10, twist_parts=()):
         raise RuntimeError("singular\nstiffness")
 
     monkeypatch.setattr(ev, "evaluate_design", boom)
-    row = evaluate_values(default_design, {})
+    row = evaluate_values(mixed_design, {})
     assert row["status"] == "failed" and row["error"] == "RuntimeError: singular stiffness"
 
 
-def test_interrupt_keeps_rows_and_resume_skips_them(default_design, tmp_path):
+def test_interrupt_keeps_rows_and_resume_skips_them(mixed_design, tmp_path):
     """Issue 7: Ctrl-C leaves the finished rows in the file; --resume evaluates only the others."""
-    variables = [parse_vary(f"{PIVOT}=1e-3:2e-3:6", default_design)]
+    variables = [parse_vary(f"{PIVOT}=1e-3:2e-3:6", mixed_design)]
     path = tmp_path / "sweep.csv"
 
     def stop_after_3(done, total, counts):
         if done == 3:
             raise KeyboardInterrupt
 
-    first = run_sweep(default_design, variables, workers=1, csv_path=path, progress=stop_after_3)
+    first = run_sweep(mixed_design, variables, workers=1, csv_path=path, progress=stop_after_3)
     assert first.interrupted and len(first.rows) == 3
     _, rows = read_csv(path)
     assert sorted(r["index"] for r in rows) == [0, 1, 2]
 
     evaluated = []
-    second = run_sweep(default_design, variables, workers=1, csv_path=path, resume=True,
+    second = run_sweep(mixed_design, variables, workers=1, csv_path=path, resume=True,
                        progress=lambda done, total, counts: evaluated.append(done))
     assert not second.interrupted and second.resumed == 3
     assert evaluated == [3, 4, 5, 6]
-    full = run_sweep(default_design, variables, workers=1)
+    full = run_sweep(mixed_design, variables, workers=1)
     assert second.rows == full.rows
     with open(path, newline="") as fh:
         assert [int(r["index"]) for r in csv.DictReader(fh)] == list(range(6))
 
 
-def test_resume_refuses_another_sweep(default_design, tmp_path):
+def test_resume_refuses_another_sweep(mixed_design, tmp_path):
     path = tmp_path / "sweep.csv"
-    run_sweep(default_design, [parse_vary(f"{PIVOT}=1e-3,2e-3", default_design)], workers=1, csv_path=path)
+    run_sweep(mixed_design, [parse_vary(f"{PIVOT}=1e-3,2e-3", mixed_design)], workers=1, csv_path=path)
     with pytest.raises(InputError, match="not the same sweep"):
-        run_sweep(default_design, [parse_vary(f"{PIVOT}=1e-3,3e-3", default_design)], workers=1, csv_path=path,
+        run_sweep(mixed_design, [parse_vary(f"{PIVOT}=1e-3,3e-3", mixed_design)], workers=1, csv_path=path,
                   resume=True)
     with pytest.raises(InputError, match="other columns"):
-        run_sweep(default_design, [parse_vary("lever_width=0.02,0.03", default_design)], workers=1, csv_path=path,
+        run_sweep(mixed_design, [parse_vary("lever_width=0.02,0.03", mixed_design)], workers=1, csv_path=path,
                   resume=True)
 
 
 def test_sweep_cli_csv_plot_and_text(tmp_path, capsys):
     path = tmp_path / "out.csv"
     plots = tmp_path / "plots"
-    code, out, err = run(["design", "sweep", "--vary", f"{PIVOT}=1e-3:2e-3:3", "--vary", "lever_width=0.024,0.028",
+    code, out, err = run(["design", "sweep", str(MIXED_TOML), "--vary", f"{PIVOT}=1e-3:2e-3:3", "--vary", "lever_width=0.024,0.028",
                           "--workers", "1", "--csv", str(path), "--plot", str(plots)], capsys)
     assert code == 0
     assert "first mode [Hz]" in out and len(out.splitlines()) == 1 + 6
@@ -355,7 +359,7 @@ def test_sweep_cli_csv_plot_and_text(tmp_path, capsys):
 
 
 def test_sweep_json_is_one_object_and_quiet(capsys):
-    code, out, err = run(["design", "sweep", "--vary", "lever_width=0.024,0.028", "--vary", f"{HINGES}=1.39e-3",
+    code, out, err = run(["design", "sweep", str(MIXED_TOML), "--vary", "lever_width=0.024,0.028", "--vary", f"{HINGES}=1.39e-3",
                           "--workers", "1", "--json"], capsys)
     assert code == 0 and err == ""
     data = json.loads(out)
@@ -367,27 +371,27 @@ def test_sweep_json_is_one_object_and_quiet(capsys):
     assert len(data["rows"]) == 2 and data["counts"]["ok"] == 2
 
 
-def test_serial_multiprocess_and_dask_tables_are_identical(default_design):
+def test_serial_multiprocess_and_dask_tables_are_identical(mixed_design):
     """Issue 7 acceptance: the same 50-variant sweep, serial, 2 local processes and a Dask LocalCluster."""
     distributed = pytest.importorskip("distributed")
-    variables = [parse_vary(f"{PIVOT}=0.8e-3:2.0e-3:10", default_design),
-                 parse_vary("lever_width=0.020,0.024,0.028,0.032,0.036", default_design)]
-    serial = run_sweep(default_design, variables, workers=1)
+    variables = [parse_vary(f"{PIVOT}=0.8e-3:2.0e-3:10", mixed_design),
+                 parse_vary("lever_width=0.020,0.024,0.028,0.032,0.036", mixed_design)]
+    serial = run_sweep(mixed_design, variables, workers=1)
     assert len(serial.rows) == 50 and serial.counts["ok"] > 40
-    with ProcessExecutor(default_design, workers=2) as ex:
-        parallel = run_sweep(default_design, variables, executor=ex)
+    with ProcessExecutor(mixed_design, workers=2) as ex:
+        parallel = run_sweep(mixed_design, variables, executor=ex)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        dask = run_sweep(default_design, variables, scheduler=cl.scheduler_address)
+        dask = run_sweep(mixed_design, variables, scheduler=cl.scheduler_address)
     assert parallel.rows == serial.rows
     assert dask.rows == serial.rows
 
 
-def test_dask_scheduler_unreachable_is_an_input_error(default_design):
+def test_dask_scheduler_unreachable_is_an_input_error(mixed_design):
     pytest.importorskip("distributed")
     from stagesim.explore import DaskExecutor
 
     with pytest.raises(InputError, match="cannot connect to the Dask scheduler") as err:
-        DaskExecutor(default_design, address="tcp://127.0.0.1:9", timeout=0.5)
+        DaskExecutor(mixed_design, address="tcp://127.0.0.1:9", timeout=0.5)
     assert err.value.key == "--scheduler"
 
 
@@ -395,7 +399,7 @@ def test_dask_scheduler_unreachable_is_an_input_error(default_design):
 def test_ctrl_c_on_the_command_line(tmp_path):
     """Issue 7: SIGINT to a parallel sweep: exit 130, finished rows kept, --resume completes the file."""
     path = tmp_path / "sweep.csv"
-    args = [sys.executable, "-m", "stagesim", "design", "sweep", "--vary", f"{PIVOT}=0.8e-3:2.0e-3:150",
+    args = [sys.executable, "-m", "stagesim", "design", "sweep", str(MIXED_TOML), "--vary", f"{PIVOT}=0.8e-3:2.0e-3:150",
             "--workers", "2", "--csv", str(path)]
     # A shell without job control starts background jobs with SIGINT ignored, and Python then keeps it
     # ignored (no KeyboardInterrupt): give the child the default disposition, as a terminal would.
@@ -429,12 +433,12 @@ CONSTRAINTS = ["travel_m>=25e-6", "min_safety_factor_yield>=2", "cross_coupling_
 
 
 @pytest.mark.slow
-def test_optimum_beats_a_random_sample_and_survives_its_toml(tmp_path, capsys, default_design):
+def test_optimum_beats_a_random_sample_and_survives_its_toml(tmp_path, capsys, mixed_design):
     """Issue 7 acceptance: maximise the first mode s.t. travel >= 25 um, SF_yield >= 2, coupling <= -35 dB
     over three free dimensions; at least as good as the best feasible of 200 random points; re-evaluated
     from the written TOML."""
     out_toml = tmp_path / "best.toml"
-    code, out, _ = run(["design", "optimize", "--free", FREE[0], "--free", FREE[1], "--free", FREE[2],
+    code, out, _ = run(["design", "optimize", str(MIXED_TOML), "--free", FREE[0], "--free", FREE[1], "--free", FREE[2],
                         "--maximize", "first_mode_hz", *sum((["--constraint", c] for c in CONSTRAINTS), []),
                         "--maxiter", "12", "--workers", "2", "-o", str(out_toml), "--json"], capsys)
     assert code == 0
@@ -448,19 +452,19 @@ def test_optimum_beats_a_random_sample_and_survives_its_toml(tmp_path, capsys, d
     assert again["min_safety_factor_yield"] >= 2.0
     assert again["cross_coupling_db"] <= -35.0
 
-    free = [parse_free(s, default_design) for s in FREE]
+    free = [parse_free(s, mixed_design) for s in FREE]
     cons = [parse_constraint(s, numeric_columns()) for s in CONSTRAINTS]
-    sample = random_sample(default_design, free, 200, seed=7, workers=2)
+    sample = random_sample(mixed_design, free, 200, seed=7, workers=2)
     feasible = [r["first_mode_hz"] for r in sample
                 if r["status"] == "ok" and all(c.satisfied(r[c.column]) for c in cons)]
     assert feasible, "the random sample has feasible points"
     assert best >= max(feasible)
 
 
-def test_optimize_small_run_writes_a_reloadable_design(tmp_path, capsys, default_design):
+def test_optimize_small_run_writes_a_reloadable_design(tmp_path, capsys, mixed_design):
     out_toml = tmp_path / "best.toml"
     history = tmp_path / "history.csv"
-    code, out, _ = run(["design", "optimize", "--free", "lever_width=20e-3:30e-3", "--maximize", "first_mode_hz",
+    code, out, _ = run(["design", "optimize", str(MIXED_TOML), "--free", "lever_width=20e-3:30e-3", "--maximize", "first_mode_hz",
                         "--constraint", "travel_m>=24.5e-6", "--maxiter", "2", "--popsize", "3", "--workers", "1",
                         "-o", str(out_toml), "--history", str(history)], capsys)
     assert code == 0
@@ -475,20 +479,20 @@ def test_optimize_small_run_writes_a_reloadable_design(tmp_path, capsys, default
     assert len(rows) >= 6 and {"global"} <= {r["stage"] for r in rows}
 
 
-def test_optimize_is_reproducible_serial_vs_processes(default_design):
-    free = [parse_free("lever_width=20e-3:30e-3", default_design), parse_free(f"{PIVOT}=1e-3:2e-3", default_design)]
+def test_optimize_is_reproducible_serial_vs_processes(mixed_design):
+    free = [parse_free("lever_width=20e-3:30e-3", mixed_design), parse_free(f"{PIVOT}=1e-3:2e-3", mixed_design)]
     cons = [parse_constraint("travel_m>=24.5e-6", numeric_columns())]
-    a = optimize(default_design, free, "first_mode_hz", constraints=cons, maxiter=3, popsize=4, polish_maxiter=10,
+    a = optimize(mixed_design, free, "first_mode_hz", constraints=cons, maxiter=3, popsize=4, polish_maxiter=10,
                  workers=1)
-    with ProcessExecutor(default_design, workers=2) as ex:
-        b = optimize(default_design, free, "first_mode_hz", constraints=cons, maxiter=3, popsize=4,
+    with ProcessExecutor(mixed_design, workers=2) as ex:
+        b = optimize(mixed_design, free, "first_mode_hz", constraints=cons, maxiter=3, popsize=4,
                      polish_maxiter=10, executor=ex)
     assert a.values == b.values and a.row == b.row and a.evaluations == b.evaluations
 
 
-def test_executors_share_one_interface(default_design):
+def test_executors_share_one_interface(mixed_design):
     values = [{}, {"parameters.lever_width": 0.02}]
-    with SerialExecutor(default_design) as ex:
+    with SerialExecutor(mixed_design) as ex:
         rows = ex.map(values)
     assert rows[0]["status"] == rows[1]["status"] == "ok"
     assert rows[0]["first_mode_hz"] != rows[1]["first_mode_hz"]

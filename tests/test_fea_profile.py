@@ -25,8 +25,8 @@ from stagesim.layout import Part, Solid, build_layout
 
 
 @pytest.fixture(scope="module")
-def layout(default_design):
-    return build_layout(default_design)
+def layout(mixed_design):
+    return build_layout(mixed_design)
 
 
 @pytest.fixture(scope="module")

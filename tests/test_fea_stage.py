@@ -24,12 +24,14 @@ from stagesim.fea.specimens import notch_specimen
 from stagesim.fea.static_solve import solve_statics
 from stagesim.layout import build_layout
 
+from conftest import MIXED_TOML
+
 COARSE = MeshSettings(elements_across=4, part_size=3e-3)
 
 
 @pytest.fixture(scope="module")
-def profile(default_design):
-    return plate_profile(build_layout(default_design))
+def profile(mixed_design):
+    return plate_profile(build_layout(mixed_design))
 
 
 @pytest.fixture(scope="module")
@@ -44,27 +46,27 @@ def coarse(system):
     return solve_modes(system, 6)
 
 
-def test_platform_mass_is_the_plate_square_plus_the_target_block(system, default_design):
+def test_platform_mass_is_the_plate_square_plus_the_target_block(system, mixed_design):
     """FE mass of the platform = rho P^2 b + rho (10 mm)^3, to quadrature round-off.
 
     Where the numbers come from: models/yong2009.toml (P = 35.995 mm, b = 12.8 mm, Al 7075-T6
     rho = 2810 kg/m^3) and the 10 mm target cube lumped on it. The platform's elements are straight P2
     triangles, whose mass the degree-4 rule integrates exactly: 1e-10 relative.
     """
-    rho, P, b = 2810.0, default_design.parameters["P2"], default_design.plate_thickness
+    rho, P, b = 2810.0, mixed_design.parameters["P2"], mixed_design.plate_thickness
     expected = rho * P * P * b + rho * 0.01**3
     assert system.part_inertia["platform"][0] == pytest.approx(expected, rel=1e-10)
 
 
-def test_statics_obey_the_loaded_stroke_relation(system, default_design):
+def test_statics_obey_the_loaded_stroke_relation(system, mixed_design):
     """stroke = F / (k_piezo + k_s) for each stack, F its blocked force (Yong et al. 2009, Eq. (1)).
 
     An exact identity of the linear model (the stack spring in series with the structure): the solve
     with the spring and k_s from Sherman-Morrison without it must agree to round-off (1e-9).
     """
     st = solve_statics(system)
-    F = default_design.piezo.force_per_volt * (default_design.piezo.voltage_max - default_design.piezo.voltage_min)
-    k_p = default_design.piezo.stiffness
+    F = mixed_design.piezo.force_per_volt * (mixed_design.piezo.voltage_max - mixed_design.piezo.voltage_min)
+    k_p = mixed_design.piezo.stiffness
     for axis in st.axes.values():
         assert axis.stack_stroke == pytest.approx(F / (k_p + axis.structure_stiffness), rel=1e-9)
         assert axis.amplification_effective == pytest.approx(axis.travel / axis.stack_stroke, rel=1e-12)
@@ -91,7 +93,7 @@ def test_modes_are_reduced_to_parts(coarse, system):
     assert abs(min(angle, 180.0 - angle) - 90.0) < 10.0
 
 
-def test_in_plane_modes_below_the_lumped_model_as_issue_13_reports(coarse, default_modes):
+def test_in_plane_modes_below_the_lumped_model_as_issue_13_reports(coarse, mixed_modes):
     """The lumped model's first two modes are 10-22 % above plane-stress FEA (issue 13: "about 15 %").
 
     A comparison with another model, not a self-check: the bound is the issue's report (independent
@@ -99,7 +101,7 @@ def test_in_plane_modes_below_the_lumped_model_as_issue_13_reports(coarse, defau
     and the lumped model were to agree (e.g. the parts made rigid) or disagree by a factor.
     """
     fea = sorted(m.frequency_hz for m in coarse.modes[:2])
-    lumped = sorted(default_modes.frequencies_hz()[:2])
+    lumped = sorted(mixed_modes.frequencies_hz()[:2])
     for f_l, f_f in zip(lumped, fea):
         assert 0.10 <= f_l / f_f - 1.0 <= 0.22, (f_l, f_f)
 
@@ -213,7 +215,7 @@ def _cli(argv):
 
 def test_cli_profile_writes_the_drawing(tmp_path, capsys):
     out = tmp_path / "stage.dxf"
-    assert _cli(["profile", "-o", str(out), "--json"]) == 0
+    assert _cli(["profile", str(MIXED_TOML), "-o", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert out.is_file() and summary["arcs"] == 24 and summary["loops"] == 9
     assert summary["area_m2"] == pytest.approx(4.8154e-3, rel=1e-4)
@@ -252,7 +254,7 @@ def test_first_mode_converges_below_half_a_percent(profile):
 
 
 @pytest.mark.slow
-def test_rigid_parts_bring_the_fea_to_the_lumped_model(profile, default_modes):
+def test_rigid_parts_bring_the_fea_to_the_lumped_model(profile, mixed_modes):
     """Parts 1000x stiffer (plane strain): first two modes within 4 % of the lumped model (issue: ~1 %).
 
     The issue reports ~1 % agreement with rigid parts (its own FEA). The lumped flexure formulas use plain
@@ -263,7 +265,7 @@ def test_rigid_parts_bring_the_fea_to_the_lumped_model(profile, default_modes):
     """
     result = run_fea(profile, FeaSettings("plane_strain", mesh=COARSE, n_modes=2, part_modulus_factor=1000.0))
     fea = sorted(result.modes.frequencies_hz())
-    lumped = sorted(default_modes.frequencies_hz()[:2])
+    lumped = sorted(mixed_modes.frequencies_hz()[:2])
     for f_l, f_f in zip(lumped, fea):
         assert abs(f_l / f_f - 1.0) < 0.04, (f_l, f_f)
 

@@ -165,11 +165,14 @@ def stage_gains(default_stage):
     return irc_gains(stage_plant(default_stage))
 
 
-def test_stage_gains_keep_their_numbers(default_stage, stage_gains):
-    # Regression reference (the fixed-layout code before the N-axis rewrite and the mechanism graph): x K
+def test_stage_gains_keep_their_numbers(mixed_stage):
+    # Regression reference on the first layout (models/yong2009_mixed.toml, the default stage before issue
+    # 14; the fixed-layout code before the N-axis rewrite and the mechanism graph): x K
     # = -4095.6 1/s, D = -4.343; y K = -4679.5 1/s, D = -3.957 (docs/control.md), each designed on its own
     # diagonal channel. 1e-6: the ported design file reproduces the plant to 2e-9 (docs/model.md §2.1),
     # which moves the optimum of the gain search (the damping objective is flat at its maximum) by 1.2e-7.
+    default_stage = mixed_stage
+    stage_gains = irc_gains(stage_plant(default_stage))
     assert stage_gains.gains["x"] == pytest.approx(-4095.6249514526685, rel=1e-6)
     assert stage_gains.feedthroughs["x"] == pytest.approx(-4.3429811720643405, rel=1e-6)
     assert stage_gains.gains["y"] == pytest.approx(-4679.506866429562, rel=1e-6)

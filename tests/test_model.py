@@ -51,15 +51,17 @@ def test_mjcf_round_trip_keeps_the_elements_undeformed_and_the_modes(default_sta
     np.testing.assert_allclose(again.frequencies_hz(), default_modes.frequencies_hz()[:10], rtol=1e-5)
 
 
-def test_every_flexure_has_six_springs(default_stage):
-    # Tree flexures as six joints; loop-closing ones inside a spring element whose stiffness is theirs
-    # (a lumped pair: the same diagonal in its frame, by the symmetry of the pair of pairs).
+def test_every_flexure_has_six_springs(mixed_stage):
+    # Rigid parts (the first layout, models/yong2009_mixed.toml): tree flexures as six joints; loop-closing
+    # ones inside a spring element whose stiffness is theirs (a lumped pair: the same diagonal in its frame,
+    # by the symmetry of the pair of pairs). With elastic parts one element holds the whole mechanism
+    # (tests/test_elastic.py).
     from stagesim.elements import model_elements
 
-    model = default_stage.model
+    model = mixed_stage.model
     elements = {e.name: e for e in model_elements(model)}
-    in_elements = {name: "+".join(e.names) for e in default_stage.info.elements for name in e.names}
-    for flex in default_stage.layout.flexures:
+    in_elements = {name: "+".join(e.names) for e in mixed_stage.info.elements for name in e.names}
+    for flex in mixed_stage.layout.flexures:
         k = flex.stiffness.as_array()
         if flex.name in in_elements:
             element = elements[in_elements[flex.name]]
@@ -73,40 +75,41 @@ def test_every_flexure_has_six_springs(default_stage):
 
 
 @pytest.fixture(scope="module")
-def weld_stage(default_design):
-    # The same design with the loops closed by ghost bodies and welds, at the weld formulation's 1 us.
+def weld_stage(mixed_design):
+    # The first layout (rigid parts: welds need them) with the loops closed by ghost bodies and welds, at
+    # the weld formulation's 1 us.
     import dataclasses
 
-    sim = dataclasses.replace(default_design.simulation, loops="weld", timestep=1e-6)
-    return build_stage(dataclasses.replace(default_design, simulation=sim))
+    sim = dataclasses.replace(mixed_design.simulation, loops="weld", timestep=1e-6)
+    return build_stage(dataclasses.replace(mixed_design, simulation=sim))
 
 
-def test_spring_elements_and_welds_give_the_same_modes(weld_stage, default_stage):
+def test_spring_elements_and_welds_give_the_same_modes(weld_stage, mixed_stage):
     # Both formulations are exact linearisations of the same lumped mechanism (weld: constraints
     # eliminated by the null space; spring: J^T K J of the element): the first 12 modes agree to
     # round-off (issue acceptance: 0.05 %), and lumping the guide-support pairs changes nothing.
-    assert default_stage.info.loops == "spring" and default_stage.model.neq == 0
-    assert weld_stage.model.neq == 7 and weld_stage.model.nv == default_stage.model.nv + 42
-    spring = compute_modes(default_stage.model, default_stage.linear, 12).frequencies_hz()
+    assert mixed_stage.info.loops == "spring" and mixed_stage.model.neq == 0
+    assert weld_stage.model.neq == 7 and weld_stage.model.nv == mixed_stage.model.nv + 42
+    spring = compute_modes(mixed_stage.model, mixed_stage.linear, 12).frequencies_hz()
     weld = compute_modes(weld_stage.model, weld_stage.linear, 12).frequencies_hz()
     np.testing.assert_allclose(spring, weld, rtol=1e-9)
 
 
-def test_lumped_guide_supports_are_one_element_each(default_stage):
-    names = [element.names for element in default_stage.info.elements]
-    assert len(default_stage.info.loop_edges) == 7
+def test_lumped_guide_supports_are_one_element_each(mixed_stage):
+    names = [element.names for element in mixed_stage.info.elements]
+    assert len(mixed_stage.info.loop_edges) == 7
     assert len(names) == 5
     assert sum(len(n) == 2 for n in names) == 2
 
 
 @pytest.mark.slow
-def test_spring_and_weld_respond_alike_to_random_stack_forces(weld_stage, default_design):
+def test_spring_and_weld_respond_alike_to_random_stack_forces(weld_stage, mixed_design):
     # The same random voltages through both formulations at the same 1 us timestep: the platform's
     # largest displacement agrees to 1e-4 (the welds' softness, mujoco-notes.md §4, is ~1e-4).
     import dataclasses
 
-    sim = dataclasses.replace(default_design.simulation, timestep=1e-6)
-    spring = build_stage(dataclasses.replace(default_design, simulation=sim))
+    sim = dataclasses.replace(mixed_design.simulation, timestep=1e-6)
+    spring = build_stage(dataclasses.replace(mixed_design, simulation=sim))
     a = random_force_run(spring.model, duration=0.01, seed=4)
     b = random_force_run(weld_stage.model, duration=0.01, seed=4)
     assert a.warnings == {} and b.warnings == {}
@@ -149,15 +152,16 @@ def test_first_in_plane_mode_of_the_y_axis_at_2p73_khz(default_modes):
     assert f == pytest.approx(2730.0, rel=0.03)
 
 
-def test_y_lever_twist_mode_and_beam_hinge_drop(default_design, default_modes):
+def test_y_lever_twist_mode_and_beam_hinge_drop(mixed_design, mixed_modes):
     # Fig. 4: twist 6.28 kHz with circular hinges; leaves of l = 2R, same t, lower it by about 660 Hz
-    # (ANSYS). Both are fitted on the x lever (scripts/derive_yong2009.py); the y lever's are consequences.
+    # (ANSYS). The first layout fitted both on the x lever (scripts/derive_yong2009_mixed.py); the y lever's
+    # are consequences. (The reference stage's derivation reports them without fitting them: docs/model.md.)
     # +-10 %: the paper's own ANSYS first mode was 8 % off its measurement (2.5 vs 2.73 kHz), and Fig. 4's
     # lever shape is not given; the drop within 300-1000 Hz (issue 2's band around 660 Hz).
     # Measured: 6194.9 Hz (-1.4 %), drop 554 Hz.
-    circular = twist_mode(default_modes, "y_lever").frequency_hz
+    circular = twist_mode(mixed_modes, "y_lever").frequency_hz
     assert circular == pytest.approx(6280.0, rel=0.10)
-    data = design_to_dict(default_design)
+    data = design_to_dict(mixed_design)
     data["parameters"]["hinge_width"] = "t_hinge"  # a leaf is t wide across: the lever ends beyond it
     for f in data["templates"][0]["flexures"]:
         if f["name"] in ("pivot", "input_hinge", "output_hinge"):
@@ -193,6 +197,24 @@ def test_matrix_modes_match_free_vibration_simulation(default_stage, default_mod
         assert f_sim == pytest.approx(mode.frequency_hz, rel=1e-3), mode.label
         predicted = warped_frequency(mode.omega, h) / (2 * np.pi)
         assert f_sim == pytest.approx(predicted, rel=2e-4), mode.label
+
+
+def test_chosen_timestep_divides_every_sampled_devices_period(default_stage):
+    # The plugins sample at simulation.sample_rate_hz (40 kHz) and the noise analyser at 50 kHz: the chosen
+    # step is a whole fraction of both periods, so every device updates on exact steps (the decoupled stage's
+    # top mode asked for 440 kHz, 11 steps per 25 us but 8.8 per 20 us; the choice now rounds to the common
+    # period, 1 / lcm = 5 us). Whole numbers to rounding error.
+    from stagesim.timestep import ANALYSER_RATE_HZ, common_period
+
+    h = default_stage.model.opt.timestep
+    for rate in (default_stage.design.simulation.sample_rate_hz, ANALYSER_RATE_HZ):
+        steps = 1.0 / (rate * h)
+        assert steps == pytest.approx(round(steps), abs=1e-9) and round(steps) >= 1
+    assert default_stage.info.timestep.common_period == pytest.approx(5e-6, rel=1e-12)
+    assert common_period((40e3, 50e3)) == pytest.approx(5e-6, rel=1e-15)
+    assert common_period((40e3,)) == pytest.approx(25e-6, rel=1e-15)
+    with pytest.raises(ValueError, match="whole number"):
+        common_period((40e3, 33.3))
 
 
 @pytest.mark.slow

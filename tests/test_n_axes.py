@@ -150,9 +150,10 @@ def test_identification_of_every_diagonal_channel(stage, plant):
 @pytest.mark.slow
 def test_noise_sweep_excites_every_input(three):
     """One simulation per input (three threads): a 3 x 3 FRF whose diagonal agrees with the model below the
-    resonance (coarse: 50 Hz bins, one average). The analyser samples at 40 kHz, a whole number of the
-    stage's 0.24 us steps."""
-    cfg = NoiseExperiment(resolution_hz=50.0, averages=1, warmup_s=0.002, analyser_rate_hz=40e3)
+    resonance within 1.5 dB (coarse: 50 Hz bins, two averages; with one the estimate's scatter alone
+    reached 1.5 dB in one bin once the timestep moved from 25 us / 104 to 5 us / 21). The analyser samples
+    at 40 kHz, a whole number of the stage's 0.238 us steps."""
+    cfg = NoiseExperiment(resolution_hz=50.0, averages=2, warmup_s=0.002, analyser_rate_hz=40e3)
     res = noise_sweep(three, cfg, 100.0, 8000.0)
     assert res.frf.response.shape[1:] == (3, 3) and not res.warnings
     model = stage_plant(three).frequency_response(res.frf.frequency_hz)

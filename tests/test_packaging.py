@@ -10,6 +10,7 @@ compiled plugins through the ``mujoco.plugins`` entry point, and run a command o
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import sysconfig
@@ -35,7 +36,9 @@ def installed(tmp_path_factory):
 def _run(site: Path, code: str, cwd: Path) -> str:
     # -S: no site-packages processing, hence no editable finder; the dependencies come from the venv.
     path = f"{site}:{sysconfig.get_paths()['purelib']}:{sysconfig.get_paths()['platlib']}"
-    out = subprocess.run([sys.executable, "-S", "-c", code], cwd=cwd, env={"PYTHONPATH": path, "MPLBACKEND": "Agg"},
+    # The condensed elastic parts' cache of the test session (conftest.py: in the checkout), not the user's.
+    env = {"PYTHONPATH": path, "MPLBACKEND": "Agg", "STAGESIM_CACHE": os.environ["STAGESIM_CACHE"]}
+    out = subprocess.run([sys.executable, "-S", "-c", code], cwd=cwd, env=env,
                          check=True, capture_output=True, text=True)
     return out.stdout
 
@@ -57,17 +60,18 @@ def test_wheel_finds_the_default_stage_and_loads_the_plugins(installed, tmp_path
     assert out["module"].startswith(str(installed))
     assert out["design"] == str(installed / "stagesim" / "models" / "yong2009.toml") and out["exists"]
     assert all(lib.startswith(str(installed)) for lib in out["libraries"])
-    # a drive and a controller per axis, and the five loop-closing spring elements
-    assert out["nplugin"] == 4 + 5
+    # a drive and a controller per axis, and the one stiffness element of the elastic mechanism
+    assert out["nplugin"] == 4 + 1
 
 
 @pytest.mark.slow
 def test_wheel_runs_statics_on_the_default_stage(installed, tmp_path):
     """``stagesim statics --json`` without a design argument, from the installed copy: the same numbers
-    as from the source tree (same code, same design file), 24.83 um of travel on x (validation.md)."""
+    as from the source tree (same code, same design file), 24.43 um of travel on x (validation.md). The
+    installed copy reads the test session's cache of condensed parts (the same content keys)."""
     code = "import sys; from stagesim.cli import main; sys.exit(main(['statics', '--json']))"
     out = json.loads(_run(installed, code, tmp_path))
     ref = json.loads(subprocess.run([sys.executable, "-m", "stagesim", "statics", "--json"], cwd=ROOT, check=True,
                                     capture_output=True, text=True).stdout)
     assert out == ref
-    assert out["travel_m"]["x"] == pytest.approx(24.83e-6, rel=1e-3)
+    assert out["travel_m"]["x"] == pytest.approx(24.43e-6, rel=1e-3)

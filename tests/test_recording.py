@@ -220,9 +220,16 @@ def test_meshes_are_the_model_geometry(default_stage):
         d, _ = cKDTree(verts).query(mesh_verts)
         assert d.max() < 1e-8, part  # and every prism vertex is logged
         assert len(ours) >= len(verts)
+    # Elastic parts: one stiffness element holds the whole mechanism; a stack keeps its one joint.
     joints = {n for b in geo.bodies for n, _ in b.joints}
-    # tree flexures by their joints (the common stem of the six joint names at one anchor), a stack by its one
-    # joint, loop-closing flexures by their spring element
+    assert {"mechanism", "x_piezo_extension", "y_piezo_extension"} <= joints
+
+
+def test_joints_are_named_after_their_flexures(mixed_stage):
+    """Rigid parts (the first layout): tree flexures by their joints (the common stem of the six joint names
+    at one anchor), a stack by its one joint, loop-closing flexures by their spring element."""
+    geo = srec.stage_geometry(mixed_stage.model)
+    joints = {n for b in geo.bodies for n, _ in b.joints}
     assert {"x_pivot", "y_pivot", "x_drive_pair", "y_input_hinge", "x_piezo_extension",
             "x_guide_support_pos+x_guide_support_neg"} <= joints
 

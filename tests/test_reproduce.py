@@ -11,7 +11,7 @@ import pytest
 from stagesim.cli import main
 from stagesim.reproduce import COUNTED, PROVENANCE, Row
 
-from conftest import DEFAULT_TOML, scripts_module
+from conftest import DEFAULT_TOML, MIXED_TOML, scripts_module
 
 #: The sections cheap enough to run here (about 10 s together): modes and statics, and the two 20 Hz
 #: hysteresis loops. They hold the fitted rows (the derivation's targets) and calibrated ones (Fig. 8).
@@ -59,35 +59,49 @@ def test_every_row_has_a_provenance_and_the_report_says_the_same(cheap_report):
 
 
 def test_fitted_rows_are_the_derivations_targets(cheap_report):
-    """The rows labelled `fitted` are exactly the targets of scripts/derive_yong2009.py (its TARGETS and its
-    cross-axis inequality, read from the script, not copied), each compared with the number that was fitted;
-    the `calibrated` rows of these sections are the Fig. 8 loop widths of scripts/calibrate_hysteresis.py.
-    Why: a prediction labelled fitted would hide a test of the model, and a fit labelled predicted would
-    count a reproduction by construction as one."""
+    """The rows labelled `fitted` are exactly the numbers scripts/derive_yong2009.py fits or bounds (its
+    TARGETS, read from the script, not copied; the coupling bound lives in the frequency-response section,
+    not run here), each compared with the paper's value that was fitted; the `calibrated` rows of these
+    sections are the Fig. 8 loop widths of scripts/calibrate_hysteresis.py. The Fig. 4 twist is reported by
+    the derivation, not fitted: predicted. Why: a prediction labelled fitted would hide a test of the
+    model, and a fit labelled predicted would count a reproduction by construction as one."""
     derive = scripts_module("derive_yong2009")
     calibrate = scripts_module("calibrate_hysteresis")
     data, _ = cheap_report
     rows = {r["key"]: r for sec in data["sections"].values() for r in sec["rows"]}
-    # The derivation's target names (evaluated on the paper's x axis and x lever) -> the report's rows.
-    # beam_hinge_twist_hz is computed on a variant of the design that only the script builds (Fig. 4a);
-    # reproduce does not recompute it and says so in its modes section.
     target_rows = {"first_mode_hz": "first_mode_x_hz", "travel_m": "travel_x_m",
-                   "structure_stiffness_ratio": "stiffness_ratio_x", "twist_hz": "lever_twist_x_hz",
-                   "beam_hinge_twist_hz": None}
+                   "structure_stiffness_ratio": "stiffness_ratio_x"}
     assert set(derive.TARGETS) == set(target_rows), "a derivation target has no row mapped here"
+    assert set(derive.WINDOWS) <= set(derive.TARGETS)
     fitted = {k for k, r in rows.items() if r["provenance"] == "fitted"}
-    # The cross-axis inequality bounds the larger of the two axes, so both rows are bounded by the fit.
-    assert fitted == {v for v in target_rows.values() if v} | {"cross_axis_x", "cross_axis_y"}
+    assert fitted == set(target_rows.values())
     for target, key in target_rows.items():
-        if key:
-            assert rows[key]["paper"] == derive.TARGETS[target], key
-    for key in ("cross_axis_x", "cross_axis_y"):  # the fit's limit sits inside the paper's bound
-        assert derive.CROSS_AXIS_LIMIT < rows[key]["paper"] and rows[key]["bound"] == "<"
+        assert rows[key]["paper"] == derive.TARGETS[target], key
+    assert rows["lever_twist_x_hz"]["provenance"] == "predicted"
+    assert rows["lever_twist_x_hz"]["paper"] == derive.TWIST_TARGETS["twist_hz"]
     calibrated = {k for k, r in rows.items() if r["provenance"] == "calibrated"}
     assert calibrated == {f"loop_width_{d}" for d in calibrate.TARGETS}
     for drive, width in calibrate.TARGETS.items():
         assert rows[f"loop_width_{drive}"]["paper"] == width
-    assert "beam hinges" in _section_text(cheap_report[1], "## Modes and statics")
+
+
+def test_first_layouts_rows_are_its_derivations_targets(tmp_path):
+    """The first layout (models/yong2009_mixed.toml) keeps the labels of its own derivation
+    (scripts/derive_yong2009_mixed.py): its TARGETS and its cross-axis inequality are `fitted`, the twist
+    among them; the report says where the beam-hinge twist comes from."""
+    derive = scripts_module("derive_yong2009_mixed")
+    data, report = _run(MIXED_TOML, tmp_path / "out", ("modes_statics",))
+    assert data["derived_from_paper"] is True
+    rows = {r["key"]: r for r in data["sections"]["modes_statics"]["rows"]}
+    target_rows = {"first_mode_hz": "first_mode_x_hz", "travel_m": "travel_x_m",
+                   "structure_stiffness_ratio": "stiffness_ratio_x", "twist_hz": "lever_twist_x_hz",
+                   "beam_hinge_twist_hz": None}
+    assert set(derive.TARGETS) == set(target_rows)
+    fitted = {k for k, r in rows.items() if r["provenance"] == "fitted"}
+    assert fitted == {v for v in target_rows.values() if v} | {"cross_axis_x", "cross_axis_y"}
+    for key in ("cross_axis_x", "cross_axis_y"):  # the fit's limit sits inside the paper's bound
+        assert derive.CROSS_AXIS_LIMIT < rows[key]["paper"] and rows[key]["bound"] == "<"
+    assert "beam hinges" in _section_text(report, "## Modes and statics")
 
 
 def test_fatigue_safety_factor_is_a_predicted_row(cheap_report):
@@ -113,7 +127,7 @@ def test_another_design_has_no_fitted_rows(tmp_path):
     data, report = _run(design, tmp_path / "out", ("modes_statics",))
     assert data["derived_from_paper"] is False
     assert {r["provenance"] for r in data["sections"]["modes_statics"]["rows"]} == {"predicted"}
-    assert "not the bundled reference stage" in report
+    assert "not a bundled stage derived from this paper" in report
     # The same content elsewhere is the reference stage.
     copy = tmp_path / "copy.toml"
     shutil.copy(DEFAULT_TOML, copy)

@@ -204,8 +204,8 @@ def irc_ff_scans(default_stage, plant, irc):
 
 
 _HYSTERESIS_GAP = ("the one-shot model inversion leaves the charge-drive hysteresis uncompensated: the IRC loop's "
-                   "low-frequency gain is 0.25 and the feedforward inverts the linear closed loop; measured 344 / 347 / "
-                   "354 / 371 nm (docs/scans.md); the refined feedforward meets it (test_refined_*)")
+                   "low-frequency gain is 0.25 and the feedforward inverts the linear closed loop; measured 347 / 348 / "
+                   "354 / 369 nm (docs/scans.md); the refined feedforward meets it (test_refined_*)")
 
 
 @pytest.mark.parametrize("f", list(PAPER_HARMONICS))
@@ -676,16 +676,19 @@ def open_loop_scans(default_stage, plant, irc):
 @pytest.mark.parametrize("f", list(PAPER_HARMONICS))
 def test_open_loop_meets_the_paper(open_loop_scans, f):
     """Yong et al. 2009, Table III, open loop, charge drive: within a factor of two of 447 / 679 / 2254 /
-    2432 nm (measured 320 / 459 / 1282 / 1554 nm: ringing of the first modes plus the hysteresis)."""
+    2432 nm (measured 454 / 566 / 3102 / 1239 nm: ringing of the first modes plus the hysteresis)."""
     r, m = open_loop_scans[f]
     assert 0.5 <= m.rms_error_m / (PAPER_RMS_NM["open-loop"][f] * 1e-9) <= 2.0
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("f", [pytest.param(f, marks=pytest.mark.xfail(strict=True, reason=_HYSTERESIS_GAP))
-                               for f in PAPER_HARMONICS])
+                               if f != 300.0 else f for f in PAPER_HARMONICS])
 def test_open_loop_is_five_times_the_irc_feedforward_error(open_loop_scans, irc_ff_scans, f):
-    """Acceptance: open loop at least 5x the IRC + feedforward error at each rate (paper: 9x at 100 Hz)."""
+    """Acceptance: open loop at least 5x the IRC + feedforward error at each rate (paper: 9x at 100 Hz).
+    Measured 1.3 / 1.6 / 8.8 / 3.4x: at 300 Hz the open loop rings most (3.1 um, the scan's harmonics near
+    the first mode), so the one-shot inversion's hysteresis error (354 nm) is below a fifth of it; at
+    the other rates it is not (strict xfail there)."""
     assert open_loop_scans[f][1].rms_error_m >= 5 * irc_ff_scans[f][1].rms_error_m
 
 
@@ -693,7 +696,7 @@ def test_open_loop_is_five_times_the_irc_feedforward_error(open_loop_scans, irc_
 @pytest.mark.parametrize("f", list(PAPER_HARMONICS))
 def test_open_loop_is_five_times_the_refined_irc_feedforward_error(open_loop_scans, refined_scans, f):
     """Acceptance: open loop at least 5x IRC + feedforward at each rate, with the refined feedforward
-    (measured 160x / 72x / 96x / 68x; paper 8.8x / 11.3x / 15.0x / 9.4x)."""
+    (measured 227x / 89x / 238x / 56x; paper 8.8x / 11.3x / 15.0x / 9.4x)."""
     assert open_loop_scans[f][1].rms_error_m >= 5 * refined_scans[f][1].rms_error_m
 
 

@@ -38,9 +38,11 @@ def test_effective_amplification_below_the_lever_ratio(default_statics, default_
         assert 0.0 < a.amplification_effective < ratio
 
 
-def test_statics_keep_their_numbers(default_statics):
-    # Regression reference (before the N-axis rewrite, identical): travel 24.83 / 24.93 um, k_s / k_piezo
+def test_statics_keep_their_numbers(mixed_statics):
+    # Regression reference on the first layout (models/yong2009_mixed.toml, the default stage before issue
+    # 14; its numbers before the N-axis rewrite, identical): travel 24.83 / 24.93 um, k_s / k_piezo
     # 0.1981 / 0.1961, critical flexure x_drive_pair at 139.0 MPa.
+    default_statics = mixed_statics
     ax = default_statics.axes
     assert list(ax) == ["x", "y"]
     assert ax["x"].travel == pytest.approx(2.4827541080853687e-05, rel=1e-9)

@@ -13,7 +13,7 @@ from stagesim.exceptions import InputError
 from stagesim.experiment import NoiseExperiment, band_limited_noise, quantise
 from stagesim.drive.assembly import drive_excitation
 from stagesim.frf import FrequencyResponse, channel_names, read_csv, summarize, write_csv
-from stagesim.sweep import low_frequency_coupling_db, model_sweep, noise_sweep, stage_plant
+from stagesim.sweep import band_coupling_db, low_frequency_coupling_db, model_sweep, noise_sweep, stage_plant
 
 from conftest import DEFAULT_TOML, DEFAULT_XML
 
@@ -26,6 +26,12 @@ def plant(default_stage):
 @pytest.fixture(scope="module")
 def model_result(plant):
     return model_sweep(plant, 10.0, 10e3, 1000)
+
+
+@pytest.fixture(scope="module")
+def mixed_model_result(mixed_stage):
+    # The first layout (models/yong2009_mixed.toml): its cross channels wind through many turns of phase.
+    return model_sweep(stage_plant(mixed_stage), 10.0, 10e3, 1000)
 
 
 @pytest.fixture(scope="module")
@@ -53,12 +59,16 @@ def test_plant_poles_are_the_structural_modes(plant, default_modes):
 
 def test_first_mode_damping_matches_eq2(plant):
     # Eq. (2): zeta = 137.6 / (2 sqrt(2.958e8)) = 0.0040003. The default damping is calibrated at the
-    # paper's omega_n (2737 Hz); zeta = beta omega / 2 scales with frequency, and our first modes sit at
-    # 2683 / 2734 Hz, so they have 0.0040003 x f / 2737.3: within 2.1 %.
+    # paper's omega_n (2737.3 Hz); stiffness-proportional, zeta = beta omega / 2 scales with frequency:
+    # our first modes (2676.8 / 2677.4 Hz) have 0.0040003 x f / 2737.3 (measured to 1e-5: the poles
+    # of the damped system against the undamped law), which is within 3 % of Eq. (2)'s (issue 14 allows
+    # a factor 1.5 for the identified zeta; measured -2.2 %).
     lam = plant.poles
     first = lam[lam.imag > 0][:2]
     zeta = -first.real / np.abs(first)
-    assert zeta == pytest.approx(0.0040003, rel=0.021)
+    law = 0.0040003 * (np.abs(first) / (2 * np.pi)) / 2737.28
+    np.testing.assert_allclose(zeta, law, rtol=1e-4)
+    assert zeta == pytest.approx(0.0040003, rel=0.03)
 
 
 def test_modal_frf_equals_direct_solution(plant):
@@ -106,10 +116,11 @@ def test_model_sweep_meets_the_paper(model_result):
     assert s.cross_coupling_db["x:y"] == pytest.approx(-40.0, abs=5.0)
 
 
-def test_model_sweep_keeps_its_numbers(model_result):
-    # Regression reference (the numbers before the N-axis rewrite, identical to the last digit printed):
-    # refined resonances 2735.3 / 2681.6 Hz, exact DC coupling -35.0 / -36.4 dB.
-    s = model_result.summary
+def test_model_sweep_keeps_its_numbers(mixed_stage):
+    # Regression reference on the first layout (models/yong2009_mixed.toml, the default stage before issue
+    # 14; the numbers before the N-axis rewrite, identical to the last digit printed): refined resonances
+    # 2735.3 / 2681.6 Hz, exact DC coupling -35.0 / -36.4 dB.
+    s = model_sweep(stage_plant(mixed_stage), 10.0, 10e3, 1000).summary
     assert s.axes["x"].resonance_hz == pytest.approx(2735.3373987692826, rel=1e-9)
     assert s.axes["y"].resonance_hz == pytest.approx(2681.555688321834, rel=1e-9)
     assert s.cross_coupling_db["y:x"] == pytest.approx(-34.99982003501709, abs=1e-6)
@@ -132,6 +143,27 @@ def test_coupling_comes_from_the_sensor_misalignment(default_design):
     aligned = replace_key(default_design, "use.y_.parameters.sensor_misalignment", 0.0)
     got = low_frequency_coupling_db(stage_plant(build_stage(aligned)))
     assert got["y:x"] < -40.0
+
+
+def test_band_coupling_reads_the_largest_ratio_of_the_band(plant, model_result):
+    # Issue 14's decoupling criterion: the largest |G_oi / G_ii| from 10 Hz to 1.2 f_1. Over 10-20 Hz the
+    # stage is quasi-static ((f / f_1)^2 < 1e-4), so the band's largest ratio is the DC one within 0.01 dB;
+    # over 10 Hz - 1.2 f_1 it is at least the DC one and at least the model sweep's largest in-band value
+    # (a coarser grid of the same response), and it lies inside the band.
+    dc = low_frequency_coupling_db(plant)
+    quasi_static = band_coupling_db(plant, 20.0)
+    f1 = min(a.resonance_hz for a in model_result.summary.axes.values())
+    band = band_coupling_db(plant, 1.2 * f1)
+    g = model_result.frf
+    for channel, (o, i) in (("y:x", (1, 0)), ("x:y", (0, 1))):
+        assert quasi_static[channel][0] == pytest.approx(dc[channel], abs=0.01)
+        assert band[channel][0] >= dc[channel] - 0.01
+        inside = g.frequency_hz <= 1.2 * f1
+        coarse = 20 * np.log10(np.abs(g.response[inside, o, i] / g.response[inside, i, i]))
+        assert band[channel][0] >= coarse.max() - 0.05  # the grids differ; the ratio is smooth at 0.2 %
+        assert 10.0 <= band[channel][1] <= 1.2 * f1
+    with pytest.raises(InputError, match="fmin_hz"):
+        band_coupling_db(plant, 5.0)
 
 
 def test_summary_needs_four_channels(model_result):
@@ -248,16 +280,16 @@ def test_wrap_phase_deg_folds_by_whole_turns():
     np.testing.assert_array_equal(wrap_phase_deg([-180.0, -190.0], -270.0), [-180.0, -190.0])
 
 
-def test_phase_data_stays_unwrapped_and_the_plot_folds_it(model_result):
+def test_phase_data_stays_unwrapped_and_the_plot_folds_it(mixed_model_result):
     """phase_deg (CSV, JSON, recordings) is the unwrapped phase, starting in [-180, 180] at 10 Hz and equal
-    to the angle of G modulo 360; the cross channels run past -1000 deg. The Bode plot draws every phase
+    to the angle of G modulo 360; the cross channels of the first layout run past -1000 deg. The Bode plot draws every phase
     inside one 360-degree window per panel: the diagonal channels in (-270, 90], which holds their whole
     phase (0 deg at DC to -191 deg past the higher modes) with no wrap; the cross channels in a window
     they leave and re-enter, with the line broken (NaN) at each wrap."""
     from stagesim.frf import phase_window_deg
     from stagesim.plots import bode_grid
 
-    frf = model_result.frf
+    frf = mixed_model_result.frf
     for ch in frf.channels:
         ph = frf.phase_deg(ch)
         assert -180.0 <= ph[0] <= 180.0

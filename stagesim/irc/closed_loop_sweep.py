@@ -13,7 +13,11 @@ Comparison per axis i, with the open-loop dominant resonance f_r and the low ban
   open-loop peak and DC gain of the open-loop sweep's summary (peak refined between grid points);
 * ``peak_reduction_absolute_db``: max|G_ii| - max|T_ii| [dB];
 * ``higher_mode_excess_db``: max over f >= 1.5 f_r of (|T_ii| - |T_ii|_low) - (|G_ii| - |G_ii|_low):
-  <= 0 means no closed-loop peak stands above the open loop at the higher modes;
+  <= 0 means no closed-loop peak stands above the open loop at the higher modes. Where both FRFs carry a
+  coherence (noise method), only the frequencies at which both reach :data:`COHERENCE_MIN` count: near an
+  antiresonance of G_ii a single bin of low coherence is the estimate's scatter, not the loop's
+  (measured on the reference stage: +0.9 dB in one bin at 8.9 kHz with coherence 0.75, against -7.0 dB
+  over the coherent bins and -7.4 dB by the model method);
 * ``closed_loop_dc_gain``: T_ii at low frequency, signed (negative: K < 0 inverts, Sec. IV).
 
 The controller's own sensor noise (in the plugin) and the analyser's are independent realisations of
@@ -36,7 +40,11 @@ from stagesim.irc.irc_plugin import compile_with_irc, stage_irc_config
 from stagesim.plant import stage_plant
 from stagesim.sweep import SweepResult, check_band, mid_range_ctrl, model_sweep, noise_sweep
 
-__all__ = ["ClosedLoopSweep", "compare", "closed_loop_model_sweep", "closed_loop_noise_sweep"]
+__all__ = ["ClosedLoopSweep", "compare", "closed_loop_model_sweep", "closed_loop_noise_sweep", "COHERENCE_MIN"]
+
+#: Coherence a noise-method bin needs to count in ``higher_mode_excess_db`` (module notes): the noise
+#: method's own validity criterion (coherence > 0.9, docs/validation.md).
+COHERENCE_MIN = 0.9
 
 
 @dataclass(frozen=True)
@@ -108,6 +116,8 @@ def compare(open_loop: SweepResult, closed: FrequencyResponse) -> dict:
         red[axis] = float(ax_sum.peak_db - (_db(t).max() - t_low))
         red_abs[axis] = float(ax_sum.peak_db + ax_sum.dc_gain_db - _db(t).max())
         high = f >= 1.5 * fr
+        if open_loop.frf.coherence is not None and closed.coherence is not None:
+            high &= (open_loop.frf.coherence[:, i, i] >= COHERENCE_MIN) & (closed.coherence[:, i, i] >= COHERENCE_MIN)
         excess[axis] = float(np.max((_db(t[high]) - t_low) - (_db(g[high]) - g_low))) if np.any(high) else float("nan")
         mean_t = np.mean(t[low])
         dc[axis] = float(np.sign(mean_t.real) * abs(mean_t))
