@@ -353,8 +353,9 @@ DERIVATIONS = {d.design: d for d in (
                "lever_twist_x_hz": "reported by the derivation, not fitted (the lumped twist is 7-8 % above a 3-D "
                                    "FEA, issue 13)",
                **_both_methods({"coupling_xy_{method}_db": "x-sensor angle calibrated to it",
-                                "coupling_yx_max_{method}_db": "derivation constraint: the model's at or below "
-                                                               "-33 dB"})},
+                                "coupling_yx_max_{method}_db": "derivation constraint: at or below -33 dB with "
+                                                               "aligned sensors (the model's); here with the "
+                                                               "calibrated ones"})},
         text={"modes_statics": "The derivation (scripts/derive_yong2009.py) fits the travel with the first mode "
                                "and k_s / k_piezo held within windows, and reports the Fig. 4 twist modes "
                                "without fitting them (docs/model.md, Derivation of the reference stage)."}),
