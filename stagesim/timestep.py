@@ -164,7 +164,9 @@ def choose_timestep(linear, n_accurate: int = 10, tolerance: float = 1e-3, stabi
         The plugins' sampling rate [Hz].
     other_rates_hz : sequence of float
         Other sampled devices' rates [Hz] (default: the noise analyser's). h is the common period of all
-        the rates (:func:`common_period`) over the smallest integer k that satisfies both criteria.
+        the rates (:func:`common_period`) over the smallest integer k that satisfies both criteria; if a
+        rate is not a whole number of hertz, the plugins' period 1 / sample_rate_hz alone (a noise
+        experiment then refuses an analyser rate its steps do not divide, naming it).
 
     Returns
     -------
@@ -185,7 +187,10 @@ def choose_timestep(linear, n_accurate: int = 10, tolerance: float = 1e-3, stabi
     h_stab = stability_fraction * 2.0 / w_top
     h_acc = _accuracy_step(w_n, tolerance) if w_n > 0 else math.inf
     limit = "stability" if h_stab <= h_acc else "accuracy"
-    period = common_period((sample_rate_hz, *other_rates_hz))
+    try:
+        period = common_period((sample_rate_hz, *other_rates_hz))
+    except ValueError:  # a rate that is not whole hertz: the plugins' period alone (the analyser checks its own)
+        period = 1.0 / sample_rate_hz
     k = max(1, math.ceil(period / min(h_stab, h_acc) - 1e-9))
     # The undamped criterion is enough unless the explicit (spring-element) damping is heavy: then search
     # smaller steps, k growing by half each time, down to MIN_TIMESTEP.

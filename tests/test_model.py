@@ -236,6 +236,12 @@ def test_chosen_timestep_divides_every_sampled_devices_period(default_stage):
     assert common_period((40e3,)) == pytest.approx(25e-6, rel=1e-15)
     with pytest.raises(ValueError, match="whole number"):
         common_period((40e3, 33.3))
+    # A plugin rate that is not whole hertz: the step divides its period alone, and the build still works.
+    from stagesim.timestep import choose_timestep
+
+    odd = choose_timestep(default_stage.linear, sample_rate_hz=33333.3)
+    assert odd.common_period == pytest.approx(1.0 / 33333.3, rel=1e-15)
+    assert odd.steps_per_sample * odd.timestep == pytest.approx(1.0 / 33333.3, rel=1e-12)
 
 
 @pytest.mark.slow
