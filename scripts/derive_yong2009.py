@@ -47,7 +47,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize
 
 from stagesim.design import design_from_dict, design_to_dict
 from stagesim.design.write import set_value
@@ -189,13 +189,10 @@ def evaluate(design, with_twists: bool = False) -> dict:
     if with_twists:
         out["twist_hz"] = twist_mode(modal, "x_lever").frequency_hz
         beam = design_from_dict(beam_hinge_variant(design_to_dict(design)))
-        out["beam_hinge_twist_hz"] = twist_mode(compute_modes(*_model(beam), 16), "x_lever").frequency_hz
+        beam_stage = build_stage(beam)
+        out["beam_hinge_twist_hz"] = twist_mode(compute_modes(beam_stage.model, beam_stage.linear, 16),
+                                                "x_lever").frequency_hz
     return out
-
-
-def _model(design):
-    stage = build_stage(design)
-    return stage.model, stage.linear
 
 
 def constraint_vector(got: dict) -> np.ndarray:
@@ -226,8 +223,6 @@ def fit(x0=START, max_evaluations: int = MAX_EVALUATIONS, progress=None) -> dict
     :func:`constraint_vector` >= 0 within FREE's bounds, forward differences of DIFF_STEP. Returns the best
     feasible point evaluated, its numbers, the number of evaluations, scipy's status and message (status
     None when `max_evaluations` ended it)."""
-    from scipy.optimize import minimize
-
     x0 = np.asarray(x0, dtype=float)
     cache, evaluations = {}, []
 
@@ -283,15 +278,17 @@ def fit(x0=START, max_evaluations: int = MAX_EVALUATIONS, progress=None) -> dict
             "status": status, "message": message, "on_bound": on_bound}
 
 
-def calibrated_sensor_misalignment(design_data: dict, prefix: str, channel: str, target_db: float) -> float:
+def calibrated_sensor_misalignment(design_data: dict, prefix: str, channel: str, target_db: float,
+                                   points: int = 21) -> float:
     """Smallest angle [rad] of the sensor of use `prefix` with the low-frequency coupling `channel`
-    (``"y:x"``: G_yx / G_xx) at `target_db`; the other sensor as in `design_data`."""
+    (``"y:x"``: G_yx / G_xx) at `target_db`; the other sensor as in `design_data`. The roots are bracketed
+    on `points` angles over +-0.05 rad and refined by brentq."""
     def excess(angle: float) -> float:
         d = copy.deepcopy(design_data)
         set_value(d, f"use.{prefix}.parameters.sensor_misalignment", float(angle))
         return low_frequency_coupling_db(stage_plant(build_stage(design_from_dict(d))))[channel] - target_db
 
-    grid = np.linspace(-0.05, 0.05, 21)
+    grid = np.linspace(-0.05, 0.05, points)
     values = np.array([excess(a) for a in grid])
     roots = [brentq(excess, grid[k], grid[k + 1], xtol=1e-9) for k in range(len(grid) - 1)
              if np.sign(values[k]) != np.sign(values[k + 1])]
@@ -343,12 +340,7 @@ def written_text(data: dict, angles: dict, text: str | None = None) -> str:
     values = {name: v for name, v in data["parameters"].items() if not isinstance(v, str)}
     text = write_values(text, {"parameters": values, "damping": data["damping"],
                                "piezo.hysteresis": data["piezo"]["hysteresis"]}, angles["y_"])
-    return _write_x_angle(text, angles["x_"])
-
-
-def _write_x_angle(text: str, angle: float) -> str:
-    return re.sub(r'(prefix = "x_"\n(?:(?!\[).*\n)*?parameters = \{ sensor_misalignment = )[-+0-9.eE]+( \})',
-                  rf"\g<1>{angle!r}\g<2>", text, count=1)
+    return write_use_angle(text, "x_", angles["x_"])
 
 
 def main(argv=None) -> int:
@@ -406,11 +398,15 @@ def write_values(text: str, tables: dict[str, dict], misalignment: float) -> str
         if match and table in tables and match.group(1) in tables[table]:
             line = f"{match.group(1)} = {tables[table][match.group(1)]!r}{match.group(3) or ''}"
         out.append(line)
-    text = "\n".join(out) + "\n"
-    # The y use's line only (the template's default line reads the same): the first such line after
-    # `prefix = "y_"`, within that [[use]] table.
-    return re.sub(r'(prefix = "y_"\n(?:(?!\[).*\n)*?parameters = \{ sensor_misalignment = )[-+0-9.eE]+( \})',
-                  rf"\g<1>{misalignment!r}\g<2>", text, count=1)
+    return write_use_angle("\n".join(out) + "\n", "y_", misalignment)
+
+
+def write_use_angle(text: str, prefix: str, angle: float) -> str:
+    """The design file's text with the sensor angle of the use `prefix` replaced: the use's line only (the
+    template's default line reads the same), the first such line after ``prefix = "<prefix>"`` within
+    that [[use]] table."""
+    return re.sub(rf'(prefix = "{prefix}"\n(?:(?!\[).*\n)*?parameters = \{{ sensor_misalignment = )[-+0-9.eE]+( \}})',
+                  rf"\g<1>{angle!r}\g<2>", text, count=1)
 
 
 if __name__ == "__main__":

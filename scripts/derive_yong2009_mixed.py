@@ -41,7 +41,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq, least_squares
+from scipy.optimize import least_squares
 
 from stagesim.design import design_from_dict, design_to_dict
 from stagesim.design.write import set_value
@@ -53,6 +53,7 @@ from stagesim.sweep import low_frequency_coupling_db, stage_plant
 from calibrate_hysteresis import calibrate as calibrated_hysteresis  # scripts/, beside this file
 from derive_yong2009 import (CROSS_COUPLING_YX_DB, beam_hinge_variant, calibrated_damping, write_or_check,
                              write_values)
+from derive_yong2009 import calibrated_sensor_misalignment as sensor_angle
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -125,19 +126,9 @@ def residuals(params: np.ndarray) -> np.ndarray:
 
 
 def calibrated_sensor_misalignment(design_data: dict) -> float:
-    """Smallest y-sensor angle [rad] with |G_yx(0) / G_xx(0)| = CROSS_COUPLING_YX_DB."""
-    def excess(angle: float) -> float:
-        d = copy.deepcopy(design_data)
-        set_value(d, "use.y_.parameters.sensor_misalignment", float(angle))
-        return low_frequency_coupling_db(stage_plant(build_stage(design_from_dict(d))))["y:x"] - CROSS_COUPLING_YX_DB
-
-    grid = np.linspace(-0.05, 0.05, 101)
-    values = np.array([excess(a) for a in grid])
-    roots = [brentq(excess, grid[k], grid[k + 1], xtol=1e-9) for k in range(len(grid) - 1)
-             if np.sign(values[k]) != np.sign(values[k + 1])]
-    if not roots:
-        raise RuntimeError("no sensor angle within +-0.05 rad gives the measured cross-coupling")
-    return float(min(roots, key=abs))
+    """Smallest y-sensor angle [rad] with |G_yx(0) / G_xx(0)| = CROSS_COUPLING_YX_DB (the x sensor aligned),
+    bracketed on 101 angles over +-0.05 rad."""
+    return sensor_angle(design_data, "y_", "y:x", CROSS_COUPLING_YX_DB, points=101)
 
 
 def derive() -> tuple[dict, float, dict]:

@@ -466,10 +466,8 @@ def design_derivation(design_path: str | Path) -> Derivation | None:
 def is_reference_design(design_path: str | Path) -> bool:
     """Whether the design file holds the bundled reference stage (``models/yong2009.toml``, the same TOML
     content; comments and layout aside), the one whose dimensions and calibrations come from the paper."""
-    try:
-        return tomllib.loads(Path(design_path).read_text()) == tomllib.loads(default_design_path().read_text())
-    except (OSError, ValueError):
-        return False
+    derivation = design_derivation(design_path)
+    return derivation is not None and derivation.design == default_design_path().name
 
 
 # ------------------------------------------------------------------------------------------ sections
