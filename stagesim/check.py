@@ -32,6 +32,15 @@ so a^T W a is twice the rigid-body kinetic energy of the parts moving with veloc
 FEA only the in-plane components (u_x, u_y, theta_z) enter (rows and columns of W restricted), since the
 2-D model has no others; against 3-D all six. MAC ignores scale and sign.
 
+**Pair MAC.** Modes whose frequencies lie within :data:`CLUSTER_REL` of each other (a symmetric stage's
+x / y pair) are degenerate: any combination of them is a mode, so each one's direction, and its MAC,
+is arbitrary in both models. For each mode of such a lumped cluster the row also carries the cluster's
+**subspace MAC**: the smallest cos^2 of the principal angles between the span of the cluster's lumped
+shapes and the span of their paired reference shapes (in the metric W; for one mode it is the MAC),
+which does not depend on the directions chosen inside the pair. Reference: A. Bjorck and G. H. Golub,
+Math. Comp. 27(123) (1973) 579, doi:10.2307/2005662 (principal angles from the singular values of the
+product of orthonormal bases).
+
 **Pairing.** The lumped modes compared are the in-plane ones (in-plane share of the kinetic energy,
 tx + ty + rz over all parts, >= :data:`IN_PLANE_MIN`) against a 2-D reference, and all of them against
 3-D. They are paired one-to-one with the FEA modes of each analysis by the assignment that maximises the
@@ -69,7 +78,7 @@ from stagesim.stage import Stage
 from stagesim.statics import StaticsResult, compute_statics
 
 __all__ = [
-    "REFERENCES", "MAC_MIN", "IN_PLANE_MIN", "BAND_HZ", "PartMotions", "BoundMatch", "ModeRow", "AxisRow",
+    "REFERENCES", "MAC_MIN", "CLUSTER_REL", "IN_PLANE_MIN", "BAND_HZ", "PartMotions", "BoundMatch", "ModeRow", "AxisRow",
     "CheckResult", "lumped_part_motions", "fea_part_motions", "weighted_mac", "mode_mac", "pair_modes", "compare",
     "run_check", "reference_analyses", "check_figure",
 ]
@@ -78,6 +87,10 @@ __all__ = [
 REFERENCES = ("2d", "3d")
 #: Below this MAC a pairing is no match [-].
 MAC_MIN = 0.5
+#: Lumped modes closer than this relative frequency gap form a degenerate cluster (pair MAC) [-]: a
+#: symmetric stage's pair is split by round-off and meshing (1e-4 in the lumped model, 4e-4 in the
+#: FEA of bridge_xy), ordinary neighbours by more than a percent.
+CLUSTER_REL = 2e-3
 #: A lumped mode with at least this share of its kinetic energy in tx, ty, rz is in-plane [-].
 IN_PLANE_MIN = 0.5
 #: Default band of the summary errors [Hz] (issue 13: "every mode below 10 kHz").
@@ -218,6 +231,29 @@ def mode_mac(motions: PartMotions, fea_modes, dim: int, rows=None) -> np.ndarray
     return weighted_mac(_flat(motions.motions[rows], dim), _flat(F, dim), _metric(motions.mass, dim))
 
 
+def subspace_mac(A: np.ndarray, B: np.ndarray, W: np.ndarray) -> float:
+    """Smallest cos^2 of the principal angles between the row spaces of `A` (k, n) and `B` (k, n) in the
+    metric `W` (module docstring, pair MAC) [-]; the MAC for k = 1."""
+    L = np.linalg.cholesky(W)
+    Qa = np.linalg.qr((A @ L).T)[0]
+    Qb = np.linalg.qr((B @ L).T)[0]
+    sigma = np.linalg.svd(Qa.T @ Qb, compute_uv=False)
+    return float(np.clip(sigma.min(), 0.0, 1.0) ** 2)
+
+
+def clusters(frequencies, rel: float = CLUSTER_REL) -> list[list[int]]:
+    """Indices of `frequencies` (ascending) grouped where neighbours are within `rel` of each other; only
+    groups of two or more."""
+    groups, current = [], []
+    for i, f in enumerate(frequencies):
+        if current and abs(f - frequencies[current[-1]]) > rel * abs(frequencies[current[-1]]):
+            groups.append(current)
+            current = []
+        current.append(i)
+    groups.append(current)
+    return [g for g in groups if len(g) > 1]
+
+
 def pair_modes(mac: np.ndarray, mac_min: float = MAC_MIN) -> list:
     """For each row, the paired column (max total MAC, one-to-one) or None if no pair reaches `mac_min`."""
     from scipy.optimize import linear_sum_assignment
@@ -302,6 +338,9 @@ class ModeRow:
         lumped_hz <= band_hz: counted in the summary errors.
     bounds : tuple of BoundMatch
         Per FEA analysis run (the reference's own pairing for 3-D, and the 2-D bounds when run).
+    subspace_mac : float or None
+        For a mode of a degenerate lumped cluster (module docstring, pair MAC), the cluster's subspace MAC
+        with the reference (3-D, or plane stress for the 2-D reference); None otherwise [-].
     """
 
     index: int
@@ -317,6 +356,7 @@ class ModeRow:
     fea_label: str
     in_band: bool
     bounds: tuple
+    subspace_mac: float | None = None
 
     @property
     def matched(self) -> bool:
@@ -334,7 +374,8 @@ class ModeRow:
                 "error_rel": self.error_rel, "mac": self.mac,
                 "lumped_platform_direction_deg": self.lumped_platform_direction_deg,
                 "fea_platform_direction_deg": self.fea_platform_direction_deg, "fea_label": self.fea_label,
-                "in_band": self.in_band, "bounds": {b.analysis: b.to_json() for b in self.bounds}}
+                "in_band": self.in_band, "subspace_mac": self.subspace_mac,
+                "bounds": {b.analysis: b.to_json() for b in self.bounds}}
 
 
 @dataclass(frozen=True)
@@ -555,6 +596,20 @@ def compare(stage: Stage, modes: ModalResult, statics: StaticsResult, fea: dict,
             fea_hz=fea_hz, error_rel=_rel(lm.frequency_hz, fea_hz), mac=float(mac),
             lumped_platform_direction_deg=_direction(pm.motions[i], kp), fea_platform_direction_deg=direction,
             fea_label=label, in_band=lm.frequency_hz <= band_hz, bounds=bounds))
+
+    # Degenerate clusters: one subspace MAC per cluster against its paired reference modes.
+    ref_analysis = "3d" if reference == "3d" else "plane_stress"
+    W = _metric(pm.mass, fea[ref_analysis].settings.dim)
+    dim = fea[ref_analysis].settings.dim
+    by_index = {r.index: k for k, r in enumerate(out_rows)}
+    for group in clusters([m.frequency_hz for m in modes.modes]):
+        members = [i for i in group if i in by_index and pairing[ref_analysis].get(i) is not None]
+        if len(members) != len(group):
+            continue
+        partners = [pairing[ref_analysis][i] for i in members]
+        value = subspace_mac(_flat(pm.motions[members], dim), _flat(motions[ref_analysis][partners], dim), W)
+        for i in members:
+            out_rows[by_index[i]] = replace(out_rows[by_index[i]], subspace_mac=value)
 
     def worst(plane: str) -> float | None:
         errs = [abs(r.error_rel) for r in out_rows if r.plane == plane and r.in_band and r.error_rel is not None]

@@ -147,6 +147,8 @@ def print_table(result, design: str = "", out=None) -> None:
             cell = "-" if not b or b[0].fea_hz is None else f"{b[0].fea_hz:.1f} ({_pct(b[0].error_rel)})"
             line += f"  {cell:>18s}"
         line += f"  {r.fea_label}{'' if r.in_band else '  (above band)'}"
+        if r.subspace_mac is not None:
+            line += f"  (degenerate pair: subspace MAC {r.subspace_mac:.3f})"
         print(line, file=out)
     band = f"modes <= {result.band_hz:g} Hz"
     summary = f"max |error| in plane ({band}): {_pct(result.max_in_plane_error_rel).lstrip('+')}"

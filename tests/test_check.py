@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from stagesim.check import (
-    compare, fea_part_motions, lumped_part_motions, mode_mac, pair_modes, reference_analyses, run_check, weighted_mac,
+    clusters, compare, fea_part_motions, lumped_part_motions, mode_mac, pair_modes, reference_analyses, run_check,
+    subspace_mac, weighted_mac,
 )
 from stagesim.exceptions import InputError
 from stagesim.modes import compute_modes
@@ -107,6 +108,29 @@ def test_weighted_mac_is_scale_and_sign_free_and_uses_the_metric():
     assert mac[2, 1] == pytest.approx(0.9)
     # (1, 1) and (1, -1) are orthogonal unweighted, not in W: (1 - 4)^2 / (5 * 5).
     assert weighted_mac(np.array([[1.0, 1.0]]), np.array([[1.0, -1.0]]), W)[0, 0] == pytest.approx(9.0 / 25.0)
+
+
+def test_subspace_mac_ignores_the_directions_inside_a_pair():
+    # A degenerate pair: any rotation of the two shapes inside their span is as good a pair of modes. Its
+    # subspace MAC is 1 whatever the rotation, while the mode-by-mode MAC follows the angle (cos^2).
+    rng = np.random.default_rng(3)
+    B = rng.normal(size=(5, 5))
+    W = B @ B.T + 5.0 * np.eye(5)
+    A = rng.normal(size=(2, 5))
+    angle = 0.7
+    rot = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
+    assert subspace_mac(A, rot @ A, W) == pytest.approx(1.0, abs=1e-12)
+    assert weighted_mac(A[:1], (rot @ A)[:1], W)[0, 0] < 0.99
+    # One mode: it is the MAC; a shape out of the span lowers it.
+    assert subspace_mac(A[:1], A[1:], W) == pytest.approx(weighted_mac(A[:1], A[1:], W)[0, 0], rel=1e-12)
+    other = np.vstack([A[0], A[1] + 3.0 * rng.normal(size=5)])
+    assert subspace_mac(A, other, W) < 0.9
+
+
+def test_clusters_group_near_equal_frequencies():
+    assert clusters([100.0, 100.01, 150.0, 200.0, 200.3, 200.5]) == [[0, 1], [3, 4, 5]]
+    assert clusters([100.0, 110.0]) == []
+    assert clusters([100.0, 100.0 * (1 + 2.5e-3)]) == []
 
 
 def test_pairing_is_one_to_one_and_drops_weak_pairs():
