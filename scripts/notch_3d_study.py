@@ -454,6 +454,33 @@ def root_face_compliance(s: dict, rigid: dict) -> np.ndarray:
     return D
 
 
+def fit_rigid_blocks(data: dict) -> dict:
+    """Log-linear fit of the 3-D notch between rigid blocks over the closed forms, per DOF (the factors of
+    ``notch_model = "closed_3d"``, :mod:`stagesim.flexures.notch_3d`):
+
+        ln(k_FE / k_closed) = c0 + c1 ln(t/R) + c2 ln(b/2R),
+
+    least squares in the log over the ``rigid_blocks`` rows at the base mesh; with each DOF's largest and
+    rms relative error and the fitted ranges of t/R and b/2R."""
+    rows = [r for r in data.get("rows", []) if r["kind"] == "rigid_blocks" and r.get("refine", 1.0) == 1.0]
+    if len(rows) < 4:
+        return {}
+    tr = np.array([r["t_over_R"] for r in rows])
+    bd = np.array([r["b_over_2R"] for r in rows])
+    X = np.column_stack([np.ones_like(tr), np.log(tr), np.log(bd)])
+    out = {"form": "ln(k_FE / k_closed) = c0 + c1 ln(t/R) + c2 ln(b/2R)",
+           "points": [[float(a), float(c)] for a, c in zip(tr, bd)],
+           "t_over_R": [float(tr.min()), float(tr.max())], "b_over_2R": [float(bd.min()), float(bd.max())],
+           "fit": {}}
+    for dof in DOFS:
+        ratio = np.array([r["ratio"][dof] for r in rows])
+        c = np.linalg.lstsq(X, np.log(ratio), rcond=None)[0]
+        err = np.exp(X @ c) / ratio - 1.0
+        out["fit"][dof] = {"c": [float(v) for v in c], "max_abs_err_rel": float(np.abs(err).max()),
+                           "rms_err_rel": float(np.sqrt(np.mean(err**2)))}
+    return out
+
+
 def fit_root_face(data: dict, width_w: float = ROOT_FACE_WIDTH_W) -> dict:
     """Power-law fit of the per-end root compliance over the closed-form notch compliance, per DOF.
 
@@ -537,6 +564,7 @@ def save_result(entry: dict, section: str, path: Path = JSON_PATH) -> None:
     data["fit"] = fits(data.get("rows", []))
     data["fit_root_zone"] = fit_root_zones(data)
     data["fit_root_face"] = fit_root_face(data)
+    data["fit_rigid_blocks"] = fit_rigid_blocks(data)
     path.write_text(json.dumps(data, indent=1))
 
 

@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 import stagesim.condensed as condensed  # noqa: E402
 from stagesim.design import load_design  # noqa: E402
+from stagesim.design.write import replace_key  # noqa: E402
 from stagesim.elastic import elastic_parts  # noqa: E402
 from stagesim.fea.compliance import part_compliance  # noqa: E402
 from stagesim.fea.model import FeaSettings  # noqa: E402
@@ -84,7 +85,10 @@ def block_compliances(design, point, settings: FeaSettings = SETTINGS):
 
 
 def block_specimen() -> dict:
-    C_root, C_none, C_fe, n_dofs = block_compliances(load_design(SPECIMEN), BLOCK_CENTRE)
+    # The model the root term was measured in: the Guyan tie (no interior compliance, which answers
+    # mass-proportional loads, while this FEA load is spread evenly over the nodes) and the plain closed forms.
+    design = replace_key(replace_key(load_design(SPECIMEN), "simulation.part_inertia", "guyan"), "notch_model", "closed")
+    C_root, C_none, C_fe, n_dofs = block_compliances(design, BLOCK_CENTRE)
     return {"n_dofs": n_dofs, "point_m": list(BLOCK_CENTRE),
             "ratio_lumped_over_fea": (np.diag(C_root) / np.diag(C_fe)).tolist(),
             "ratio_without_root_over_fea": (np.diag(C_none) / np.diag(C_fe)).tolist()}

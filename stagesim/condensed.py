@@ -21,7 +21,15 @@ their static position for given eta: minimising U under the ties (Lagrange multi
     [[H_xixi, C^T], [C, 0]] [xi; lambda] = [-H_xieta; D] eta   ->   xi = R eta,
 
 and the mechanism's stiffness is K = S^T H S with S = [I; R], H the Hessian of U in (eta, xi). It is
-exact in statics and gives the flexures' deformation (stresses) through R. Without elastic parts K is
+exact in statics and gives the flexures' deformation (stresses) through R.
+
+With ``simulation.part_inertia = "static"`` a part's body is joined to the mean motion of its nodes
+through its interior compliance C_i (:class:`stagesim.elastic.ElasticPart`, at the body origin
+P C_i P^T, P = P(o_p - c_p)): C_p xi_p + delta_p = eta_p with the energy 1/2 delta^T C_i^-1 delta. The
+ties become C xi - C_i lambda = D eta (delta = -C_i lambda), the same saddle point with -C_i in its
+lower right block, and K = H_ee + H_ex R - D^T Lam holds as before (the envelope theorem). A load on the
+body then deflects the part as its own inertia would (exactly, in statics, for its rigid-body inertia
+loads); C_i = 0 is the Guyan tie. Without elastic parts K is
 the sum of the flexures' stiffnesses between rigid bodies: the same linear model as joint springs on a
 spanning tree with loop elements (:mod:`stagesim.mjcf`).
 
@@ -199,7 +207,13 @@ def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechan
         k = 6 * node_index[(part, ep.nodes[0].name)]
         C[6 * j:6 * j + 6, k:k + 6 * len(ep.nodes)] = shift(np.asarray(origins[part]) - np.asarray(ep.centre)) @ ep.mean_motion
         D[6 * j:6 * j + 6, 6 * index[part]:6 * index[part] + 6] = np.eye(6)
-    R, Lam = _constrained_minimum(H[x, x], H[x, e], C, D)
+    Ci = None
+    if layout.design.simulation.part_inertia == "static":
+        Ci = np.zeros((6 * len(elastic), 6 * len(elastic)))
+        for j, (part, ep) in enumerate(elastic.items()):
+            P = shift(np.asarray(origins[part]) - np.asarray(ep.centre))
+            Ci[6 * j:6 * j + 6, 6 * j:6 * j + 6] = P @ ep.interior_compliance @ P.T
+    R, Lam = _constrained_minimum(H[x, x], H[x, e], C, D, Ci)
     # K = S^T H S, S = [I; R]; stationarity (H_xx R + H_xe + C^T Lam = 0) and the ties (C R = D) reduce
     # R^T H_xx R to -R^T H_xe - D^T Lam, so K = H_ee + H_ex R - D^T Lam.
     K = H[e, e] + H[e, x] @ R - D.T @ Lam
@@ -208,9 +222,10 @@ def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechan
                               {name: _times(B, S) for name, B in maps.items()})
 
 
-def _constrained_minimum(Hxx: np.ndarray, Hxe: np.ndarray, C: np.ndarray, D: np.ndarray):
+def _constrained_minimum(Hxx: np.ndarray, Hxe: np.ndarray, C: np.ndarray, D: np.ndarray, Ci=None):
     """R and the multipliers Lam of min 1/2 xi^T Hxx xi + xi^T Hxe eta subject to C xi = D eta:
-    xi = R eta, lambda = Lam eta (module notes).
+    xi = R eta, lambda = Lam eta (module notes); with the interior compliances `Ci` the ties are
+    C xi - Ci lambda = D eta.
 
     Hxx is positive definite when every node is held by a flexure in all six directions (the flexure
     equations give no zero stiffness): then by its Cholesky factor and the Schur complement of the ties,
@@ -221,13 +236,13 @@ def _constrained_minimum(Hxx: np.ndarray, Hxe: np.ndarray, C: np.ndarray, D: np.
     try:
         factor = scipy.linalg.cho_factor(Hxx, lower=True, check_finite=False)
     except np.linalg.LinAlgError:
-        kkt = np.block([[Hxx, C.T], [C, np.zeros((nc, nc))]])
+        kkt = np.block([[Hxx, C.T], [C, np.zeros((nc, nc)) if Ci is None else -Ci]])
         sol = np.linalg.solve(kkt, np.vstack([-Hxe, D]))
         return sol[:nx], sol[nx:]
     Y = scipy.linalg.cho_solve(factor, np.hstack([Hxe, C.T]), check_finite=False)
     Y1, Y2 = Y[:, :Hxe.shape[1]], Y[:, Hxe.shape[1]:]
-    # xi = -Y1 eta - Y2 lambda; C xi = D eta gives (C Y2) lambda = -(D + C Y1) eta.
-    Lam = -np.linalg.solve(C @ Y2, D + C @ Y1)
+    # xi = -Y1 eta - Y2 lambda; C xi - Ci lambda = D eta gives (C Y2 + Ci) lambda = -(D + C Y1) eta.
+    Lam = -np.linalg.solve(C @ Y2 if Ci is None else C @ Y2 + Ci, D + C @ Y1)
     return -Y1 - Y2 @ Lam, Lam
 
 

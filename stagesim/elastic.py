@@ -27,7 +27,10 @@ points, the stiffness a continuum FEA of the part itself gives:
    motions xi (A from the same condensation). The node motions are not bodies: they are eliminated
    from the whole mechanism's stiffness (:mod:`stagesim.condensed`). The part's own kinetic energy of
    deformation is left out, which is exact when its own modes are far above those of the mechanism
-   (the lumped model's band, 10 kHz).
+   (the lumped model's band, 10 kHz). With ``simulation.part_inertia = "static"`` the body is not tied
+   to that mean motion but joined to it by the part's **interior compliance**, its static deformation
+   under its own rigid-body inertia loads with the nodes held
+   (:func:`stagesim.fea.condense.condensed_part_stiffness`; :mod:`stagesim.condensed`).
 
 The condensation is cached on disk by a hash of the part's profile, its flexures, material and mesh
 settings (:func:`cache_folder`).
@@ -64,6 +67,11 @@ PART_MESH = MeshSettings(elements_across=2, part_size=4e-3, layers=3)
 #: :func:`stagesim.fea.condense.condensed_part_stiffness`): a notch's face is rigid and its root zone is a
 #: series compliance (:mod:`stagesim.flexures.root`); a leaf's face distributes.
 COUPLING = {"circular": "rigid", "beam": "distributing", "beam_pair": "distributing"}
+
+
+#: Kind of the cache entries (K, A, centre, C_i); "-2": the interior compliance added (entries of the
+#: kind before it hold no C_i and are not read).
+CACHE_KIND = "part-condensed-2"
 
 
 def cache_folder() -> Path:
@@ -105,6 +113,10 @@ class ElasticPart:
         A: the part's mean rigid motion about `centre` (u, theta) from the node motions [-, m, 1/m].
     centre : (3,) float
         Centre of `mean_motion`: the centre of mass of the part's plate material [m].
+    interior_compliance : (6, 6) float
+        The mean motion about `centre` per wrench at `centre` applied as the part's own rigid-body
+        inertia load, nodes held (:class:`stagesim.fea.condense.CondensedStiffness`) [m/N, rad/N,
+        m/(N m), rad/(N m)].
     """
 
     part: str
@@ -112,6 +124,7 @@ class ElasticPart:
     stiffness: np.ndarray = field(repr=False)
     mean_motion: np.ndarray = field(repr=False)
     centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    interior_compliance: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((6, 6)))
 
     def node_of(self, name: str) -> int:
         for i, n in enumerate(self.nodes):
@@ -157,7 +170,7 @@ _LOADED_MAX = 256
 
 
 def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, mesh: MeshSettings,
-               profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     settings = FeaSettings(analysis="3d", mesh=mesh)
     attachments = {n.name: n.point for n in nodes}
     coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
@@ -171,15 +184,15 @@ def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict
     memo = (str(cache_dir), content)
     if memo in _LOADED:
         return _LOADED[memo]
-    key = cache_key("part-condensed", *content)
-    cached = load_entry(cache_dir, "part-condensed", key)
+    key = cache_key(CACHE_KIND, *content)
+    cached = load_entry(cache_dir, CACHE_KIND, key)
     if cached is not None:
         return _remember(memo, cached)
     # Only what is meshed needs the full profile and its checks (`profile()`, built once per layout); a
     # cached entry was checked when it was computed.
     result = condensed_part_stiffness(profile(), part, attachments, settings, coupling=coupling)
-    entry = (result.K, result.mean_motion, result.centre)
-    store_entry(cache_dir, "part-condensed", key, entry)
+    entry = (result.K, result.mean_motion, result.centre, result.interior_compliance)
+    store_entry(cache_dir, CACHE_KIND, key, entry)
     return _remember(memo, entry)
 
 
@@ -210,6 +223,6 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     profile = functools.cache(lambda: plate_profile(layout, check=True))
     for part in candidates:
         nodes = part_nodes(layout, part.name)
-        K, A, centre = _condensed(part.name, nodes, layout, regions, cache_dir, kinds, mesh, profile)
-        out[part.name] = ElasticPart(part.name, nodes, K, A, tuple(float(v) for v in centre))
+        K, A, centre, Ci = _condensed(part.name, nodes, layout, regions, cache_dir, kinds, mesh, profile)
+        out[part.name] = ElasticPart(part.name, nodes, K, A, tuple(float(v) for v in centre), Ci)
     return out

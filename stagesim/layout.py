@@ -26,6 +26,7 @@ from stagesim.design import FRAME, FlexureSpec, PiezoStack, StackSpec, StageDesi
 from stagesim.exceptions import DesignError
 from stagesim.flexures.beam import leaf_stiffness
 from stagesim.flexures.notch import ROTATION_MODELS, notch_stiffness, notch_thickness_profile
+from stagesim.flexures.notch_3d import apply_notch_model
 from stagesim.flexures.stiffness import FlexureStiffness
 
 __all__ = ["Solid", "Part", "Flexure", "Stack", "Sensor", "AxisSpec", "Layout", "build_layout", "FRAME",
@@ -294,7 +295,8 @@ def _flexure(spec: FlexureSpec, design: StageDesign) -> Flexure:
     E, nu = material.youngs_modulus, material.poisson_ratio
     if spec.kind == "notch":
         model = spec.model or design.hinge_model
-        k = _notch_k(E, nu, b, spec.radius, spec.thickness, model)
+        k = apply_notch_model(_notch_k(E, nu, b, spec.radius, spec.thickness, model), design.notch_model, b,
+                              spec.radius, spec.thickness)
     elif spec.kind == "leaf":
         model = spec.model or design.leaf_model
         k = _cached_beam_stiffness(E, nu, b, spec.length, spec.thickness, model)

@@ -106,6 +106,24 @@ def test_distributing_coupling_is_softer_than_rigid(layout):
     assert w.max() > 1e-3 * np.abs(rigid.K).max()  # and it does release something
 
 
+def test_interior_compliance_is_a_compliance_and_grows_with_freer_faces(layout):
+    """The interior compliance C_i (the mean motion under the part's own rigid-body inertia load with its
+    faces held; stagesim.fea.condense) is symmetric positive semi-definite and non-zero in every
+    direction of the plane, and a distributing face, which holds less than a rigid one, gives the larger
+    one: C_dist - C_rigid positive semi-definite (round-off: 1e-9 of |C|)."""
+    _, rigid = _bar_part_condensation(layout, "rigid")
+    _, dist = _bar_part_condensation(layout, "distributing")
+    for c in (rigid, dist):
+        Ci = c.interior_compliance
+        assert Ci.shape == (3, 3)
+        assert np.abs(Ci - Ci.T).max() < 1e-12 * np.abs(Ci).max()
+        w = np.linalg.eigvalsh(Ci)
+        assert w.min() > 0.0
+    w = np.linalg.eigvalsh(dist.interior_compliance - rigid.interior_compliance)
+    assert w.min() > -1e-9 * np.abs(dist.interior_compliance).max()
+    assert w.max() > 1e-3 * np.abs(dist.interior_compliance).max()
+
+
 def test_which_parts_are_elastic(layout, elastic_layout):
     """Rigid by the design's setting; elastic with plate material and two flexures or more; a part a
     stack drives stays rigid (its stack is its slide joint)."""
@@ -182,3 +200,50 @@ def test_constrained_minimum_solves_the_saddle_point_system(definite):
     S = np.vstack([R, np.eye(ne)])  # rows: xi, then eta
     Hfull = np.block([[Hxx, Hxe], [Hxe.T, Hee]])
     np.testing.assert_allclose(Hee + Hxe.T @ R - D.T @ Lam, S.T @ Hfull @ S, rtol=1e-10, atol=1e-10 * np.abs(Hee).max())
+
+
+@pytest.mark.parametrize("definite", [True, False])
+def test_constrained_minimum_with_interior_compliance(definite):
+    # simulation.part_inertia = "static": the ties C xi - Ci lambda = D eta (stagesim.condensed), delta =
+    # D eta - C xi carrying the energy 1/2 delta^T Ci^-1 delta. Both branches must equal the dense solve of
+    # [[H, C^T], [C, -Ci]], and the reduced form H_ee + H_ex R - D^T Lam must be the Hessian of the whole
+    # energy, S^T H S + (D - C R)^T Ci^-1 (D - C R). Round-off tolerance.
+    from stagesim.condensed import _constrained_minimum
+
+    rng = np.random.default_rng(11)
+    nx, ne, nc = 30, 12, 6
+    A = rng.normal(size=(nx + ne, nx + ne))
+    H = A @ A.T + (nx + ne) * np.eye(nx + ne)
+    if not definite:
+        H[0, :] = H[:, 0] = 0.0
+    Hxx, Hxe, Hee = H[:nx, :nx], H[:nx, nx:], H[nx:, nx:]
+    C = rng.normal(size=(nc, nx))
+    D = rng.normal(size=(nc, ne))
+    B = rng.normal(size=(nc, nc))
+    Ci = 1e-2 * (B @ B.T + nc * np.eye(nc))
+    R, Lam = _constrained_minimum(Hxx, Hxe, C, D, Ci)
+    kkt = np.block([[Hxx, C.T], [C, -Ci]])
+    expected = np.linalg.solve(kkt, np.vstack([-Hxe, D]))
+    np.testing.assert_allclose(R, expected[:nx], rtol=0, atol=1e-10 * np.abs(expected).max())
+    np.testing.assert_allclose(Lam, expected[nx:], rtol=0, atol=1e-10 * np.abs(expected).max())
+    S = np.vstack([R, np.eye(ne)])
+    Hfull = np.block([[Hxx, Hxe], [Hxe.T, Hee]])
+    gap = D - C @ R
+    whole = S.T @ Hfull @ S + gap.T @ np.linalg.solve(Ci, gap)
+    np.testing.assert_allclose(Hee + Hxe.T @ R - D.T @ Lam, whole, rtol=1e-9, atol=1e-9 * np.abs(whole).max())
+    # Ci -> 0 is the Guyan tie.
+    R0, _ = _constrained_minimum(Hxx, Hxe, C, D)
+    R1, _ = _constrained_minimum(Hxx, Hxe, C, D, 1e-12 * Ci)
+    np.testing.assert_allclose(R1, R0, rtol=0, atol=1e-8 * np.abs(R0).max())
+
+
+def test_unknown_part_inertia_model_is_named():
+    from stagesim.design import load_design
+    from stagesim.design.write import replace_key
+    from stagesim.exceptions import DesignError
+
+    from pathlib import Path
+
+    design = load_design(Path(__file__).resolve().parent / "data" / "notch_block.toml")
+    with pytest.raises(DesignError, match="simulation.part_inertia"):
+        replace_key(design, "simulation.part_inertia", "craig_bampton")

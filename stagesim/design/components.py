@@ -171,6 +171,10 @@ class DampingSpec:
 LOOP_FORMULATIONS = ("spring", "weld")
 #: Whether parts are rigid bodies or elastic (``simulation.parts``).
 PART_MODELS = ("elastic", "rigid")
+#: How an elastic part's body follows its nodes (``simulation.part_inertia``): ``"guyan"``, the body at
+#: the mean motion of the static shapes; ``"static"``, that mean motion plus the part's static
+#: deformation under its own rigid-body inertia loads (:mod:`stagesim.condensed`).
+PART_INERTIA_MODELS = ("guyan", "static")
 #: Where each half of a flexure's mass goes on the part it joins (``simulation.flexure_mass``).
 FLEXURE_MASS_MODELS = ("ends", "centre")
 #: Largest ``simulation.part_mesh_refinement``: 4 times the default condensation mesh (8 elements across
@@ -198,7 +202,12 @@ class SimulationSpec:
     with (:data:`stagesim.elastic.PART_MESH`, refined by :meth:`stagesim.fea.mesh.MeshSettings.refined`:
     that many times the elements across each flexure stub and the layers, the element size divided by
     it), 1 to :data:`PART_MESH_REFINEMENT_MAX`: a convergence check of the elastic model's numbers (the
-    first build at a new refinement condenses every part again).
+    first build at a new refinement condenses every part again). ``part_inertia`` says how an elastic
+    part's body follows its nodes: ``"static"`` (the default: the mean motion of the part's static shapes
+    plus the part's static deformation under its own rigid-body inertia loads with its nodes held, a 6x6
+    compliance in series between the nodes and the body: :mod:`stagesim.condensed`, docs/model.md
+    section 8) or ``"guyan"`` (the mean motion alone: Guyan condensation, the model before issue 13's
+    interior compliance).
     """
 
     timestep: float | None = field(default=None, metadata=_q("s"))
@@ -208,3 +217,4 @@ class SimulationSpec:
     parts: str = "elastic"
     flexure_mass: str = "ends"
     part_mesh_refinement: float = field(default=1.0, metadata=_q("-", doc="refinement of the parts' condensation mesh"))
+    part_inertia: str = "static"

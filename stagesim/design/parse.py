@@ -20,8 +20,8 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from stagesim.design.components import (
-    DRIVE_MODES, FLEXURE_MASS_MODELS, LOOP_FORMULATIONS, PART_MESH_REFINEMENT_MAX, PART_MODELS, CapacitiveSensor,
-    ChargeAmplifier, DampingSpec, MaterialSpec, PiezoStack, SimulationSpec,
+    DRIVE_MODES, FLEXURE_MASS_MODELS, LOOP_FORMULATIONS, PART_INERTIA_MODELS, PART_MESH_REFINEMENT_MAX, PART_MODELS,
+    CapacitiveSensor, ChargeAmplifier, DampingSpec, MaterialSpec, PiezoStack, SimulationSpec,
 )
 from stagesim.design.expressions import resolve_parameters
 from stagesim.design.mechanism import (
@@ -33,6 +33,7 @@ from stagesim.design.templates import Placement, expand
 from stagesim.exceptions import DesignError
 from stagesim.flexures.beam import LEAF_MODELS
 from stagesim.flexures.notch import ROTATION_MODELS
+from stagesim.flexures.notch_3d import NOTCH_MODELS
 
 __all__ = ["design_from_dict", "loads_design", "load_design", "MISALIGNMENT_LIMIT", "CIRCLE_POINTS", "MAX_EXTENT"]
 
@@ -429,6 +430,9 @@ def design_from_dict(data: dict, copy_data: bool = True) -> StageDesign:
     leaf_model = data.get("leaf_model", "timoshenko_3d")
     if not isinstance(leaf_model, str) or leaf_model not in LEAF_MODELS:
         raise DesignError("leaf_model", f"unknown leaf model {leaf_model!r}; known: {', '.join(LEAF_MODELS)}")
+    notch_model = data.get("notch_model", "closed_3d")
+    if not isinstance(notch_model, str) or notch_model not in NOTCH_MODELS:
+        raise DesignError("notch_model", f"unknown notch model {notch_model!r}; known: {', '.join(NOTCH_MODELS)}")
     material = from_table(MaterialSpec, data.get("material", {}), "material", scope)
     material.resolve()
     piezo = from_table(PiezoStack, data.get("piezo", {}), "piezo", scope)
@@ -449,6 +453,9 @@ def design_from_dict(data: dict, copy_data: bool = True) -> StageDesign:
     if simulation.flexure_mass not in FLEXURE_MASS_MODELS:
         raise DesignError("simulation.flexure_mass", f"unknown flexure mass placement {simulation.flexure_mass!r}; "
                                                      f"known: {', '.join(FLEXURE_MASS_MODELS)}")
+    if simulation.part_inertia not in PART_INERTIA_MODELS:
+        raise DesignError("simulation.part_inertia", f"unknown part inertia model {simulation.part_inertia!r}; "
+                                                     f"known: {', '.join(PART_INERTIA_MODELS)}")
     if not 1.0 <= simulation.part_mesh_refinement <= PART_MESH_REFINEMENT_MAX:
         raise DesignError("simulation.part_mesh_refinement",
                           f"{simulation.part_mesh_refinement!r} (dimensionless) is not in 1 .. {PART_MESH_REFINEMENT_MAX:g}")
@@ -470,7 +477,8 @@ def design_from_dict(data: dict, copy_data: bool = True) -> StageDesign:
                               frame_shapes)
     _check_graph(mechanism)
     return StageDesign(name=name, reference=reference, plate_thickness=b, hinge_model=hinge_model,
-                       leaf_model=leaf_model, material=material, piezo=piezo, charge_amplifier=amplifier,
+                       leaf_model=leaf_model, notch_model=notch_model, material=material, piezo=piezo,
+                       charge_amplifier=amplifier,
                        sensor=sensor, damping=damping, simulation=simulation,
                        parameters={k: v for k, v in scope.items() if k != "plate_thickness"},
                        mechanism=mechanism, source=source)

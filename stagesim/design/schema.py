@@ -14,8 +14,8 @@ __all__ = ["StageDesign", "TOP_LEVEL_KEYS"]
 
 #: Keys the top level of a design file may hold.
 TOP_LEVEL_KEYS = (
-    "name", "reference", "plate_thickness", "hinge_model", "leaf_model", "parameters", "material", "piezo", "charge_amplifier",
-    "sensor", "damping", "simulation", "frame", "parts", "flexures", "stacks", "sensors", "axes", "templates", "use",
+    "name", "reference", "plate_thickness", "hinge_model", "leaf_model", "notch_model", "parameters", "material", "piezo",
+    "charge_amplifier", "sensor", "damping", "simulation", "frame", "parts", "flexures", "stacks", "sensors", "axes", "templates", "use",
 )
 
 
@@ -35,6 +35,9 @@ class StageDesign:
         Default notch rotation model (:data:`stagesim.flexures.notch.ROTATION_MODELS`).
     leaf_model : str
         Default leaf model (:data:`stagesim.flexures.beam.LEAF_MODELS`).
+    notch_model : str
+        The notches' closed forms with their 3-D factors (``closed_3d``, the default:
+        :mod:`stagesim.flexures.notch_3d`) or as they are (``closed``).
     material : MaterialSpec
         The plate's material.
     piezo : PiezoStack
@@ -60,6 +63,7 @@ class StageDesign:
     plate_thickness: float = math.nan
     hinge_model: str = "paros_weisbord"
     leaf_model: str = "timoshenko_3d"
+    notch_model: str = "closed_3d"
     material: MaterialSpec = field(default_factory=MaterialSpec)
     piezo: PiezoStack = field(default_factory=PiezoStack)
     charge_amplifier: ChargeAmplifier = field(default_factory=ChargeAmplifier)

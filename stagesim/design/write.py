@@ -120,7 +120,8 @@ def numeric_keys(design: StageDesign) -> dict[str, object]:
     """
     out: dict[str, object] = {}
     names = {"name", "role", "kind", "parent", "child", "part", "stack", "sensor", "template", "prefix", "model",
-             "preset", "drive", "loops", "parts", "flexure_mass", "reference", "hinge_model"}
+             "preset", "drive", "loops", "parts", "flexure_mass", "reference", "hinge_model", "notch_model",
+             "part_inertia"}
 
     def walk(node, prefix: str, array: str):
         if isinstance(node, dict):

@@ -22,6 +22,22 @@ static solution) are fitted by a rigid motion about a centre c in the mass-weigh
 with M the part's consistent mass matrix and G its rigid motions about c. A rigid motion of all masters
 gives back that motion (A reproduces rigid motions exactly), and eta is the motion whose momentum is the
 part's when its field is the static shape: what a lumped model with one rigid body per part carries.
+
+Guyan's shapes hold only for loads at the masters. A part's own inertia loads it everywhere: under the
+rigid-body inertia load of a wrench W at c, F = M G (G^T M G)^-1 W (its resultant is W), the exact static
+field is Psi xi + phi with xi the condensed system's answer to the masters' share Psi^T F = A^T W, and
+phi = K_ss^-1 F_s the part's deformation with the masters held. Its mean motion is therefore
+
+    eta = A xi + C_i W,   C_i = (G^T M G)^-1 (M G)_s^T K_ss^-1 (M G)_s (G^T M G)^-1,
+
+(M G)_s the rows of M G on the slaves; the **interior compliance** C_i (6 x 6 in 3-D, symmetric, positive
+semi-definite; with distributing faces K_ss^-1 is the saddle-point solve with the faces' fits held at
+zero) is a compliance in series between the masters' mean motion and
+the rigid body that carries the part's mass (:mod:`stagesim.condensed`, ``simulation.part_inertia =
+"static"``). It is exact in statics for such loads and, in a mode, the first (static) term of the part's
+response to its own inertia, which Guyan reduction leaves out (the same idea as the residual flexibility
+of component mode synthesis: R. R. Craig and M. C. C. Bampton, AIAA J. 6(7) (1968) 1313,
+doi:10.2514/3.4741).
 """
 
 from __future__ import annotations
@@ -68,6 +84,9 @@ class CondensedStiffness:
     rigid_mass : (n_r, n_r) float
         G^T M G: the plate material's rigid-body mass matrix about `centre`; the deformation's kinetic
         energy is 1/2 (xi'^T node_mass xi' - eta'^T rigid_mass eta'), eta' = A xi' (>= 0).
+    interior_compliance : (n_r, n_r) float
+        C_i: the mean motion about `centre` per wrench at `centre` applied as the part's rigid-body
+        inertia load, masters held (module docstring) [m/N, rad/N, m/(N m), rad/(N m)].
     """
 
     part: str
@@ -80,6 +99,7 @@ class CondensedStiffness:
     mass: float
     node_mass: np.ndarray | None = None
     rigid_mass: np.ndarray | None = None
+    interior_compliance: np.ndarray | None = None
 
 
 def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict,
@@ -188,25 +208,8 @@ def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict
         cval.append(fit[rr, cc])
     n_d = nr * len(dist)
     ny = free_dofs.size
-    if n_d:
-        C = sp.csr_matrix((np.concatenate(cval), (np.concatenate(crow), np.concatenate(ccol))), shape=(n_d, ny))
-        kkt = sp.bmat([[Kyy, C.T], [C, None]]).tocsc()
-        rhs = np.vstack([np.hstack([-Kyr.toarray(), np.zeros((ny, n_d))]),
-                         np.hstack([np.zeros((n_d, n_r)), np.eye(n_d)])])
-        with factorize(kkt, settings.solver, dim, definite=False) as solve:
-            Y = solve(rhs)[:ny]
-    else:
-        with factorize(Kyy.tocsc(), settings.solver, dim) as solve:
-            Y = solve(-Kyr.toarray())
-    # z = Z eta on the reduced unknowns, eta = (rigid masters, distributing masters); K_c = Z^T K_r Z.
-    Z = np.vstack([np.hstack([np.eye(n_r), np.zeros((n_r, n_d))]), Y])
-    Kc = Z.T @ (Kr @ Z)
-    order = np.concatenate([np.arange(nr * k, nr * k + nr) for k in rigid + dist]) if names else np.zeros(0, int)
-    back = np.argsort(order)  # eta in `names` order
-    Kc = Kc[np.ix_(back, back)]
-    Psi = (T @ Z)[:, back]  # the static shapes on the full DOFs
-
-    # Mean rigid motion (module docstring), M = M_s (x) I_dim.
+    # The part's mass (M = M_s (x) I_dim), its centre and its rigid motions G about it; M G on the free
+    # unknowns is the rigid-body inertia load that is solved for beside the static shapes (C_i).
     sbasis = Basis(skm, ElementTriP2() if dim == 2 else ElementTetP2(), intorder=4)
     Ms = asm(mass_form, sbasis, rho=np.repeat(in_part.astype(float)[:, None] * mat.density,
                                               sbasis.X.shape[1], 1)) * scale
@@ -218,10 +221,33 @@ def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict
     MG = np.empty_like(G)
     for c in range(dim):
         MG[c::dim] = Ms @ G[c::dim]
-    A = np.linalg.solve(G.T @ MG, MG.T @ Psi)
+    inertia = (T.T @ MG)[n_r:]  # (M G)_s
+    if n_d:
+        C = sp.csr_matrix((np.concatenate(cval), (np.concatenate(crow), np.concatenate(ccol))), shape=(n_d, ny))
+        kkt = sp.bmat([[Kyy, C.T], [C, None]]).tocsc()
+        rhs = np.vstack([np.hstack([-Kyr.toarray(), np.zeros((ny, n_d)), inertia]),
+                         np.hstack([np.zeros((n_d, n_r)), np.eye(n_d), np.zeros((n_d, nr))])])
+        with factorize(kkt, settings.solver, dim, definite=False) as solve:
+            sol = solve(rhs)[:ny]
+    else:
+        with factorize(Kyy.tocsc(), settings.solver, dim) as solve:
+            sol = solve(np.hstack([-Kyr.toarray(), inertia]))
+    Y, phi = sol[:, :-nr], sol[:, -nr:]
+    # z = Z eta on the reduced unknowns, eta = (rigid masters, distributing masters); K_c = Z^T K_r Z.
+    Z = np.vstack([np.hstack([np.eye(n_r), np.zeros((n_r, n_d))]), Y])
+    Kc = Z.T @ (Kr @ Z)
+    order = np.concatenate([np.arange(nr * k, nr * k + nr) for k in rigid + dist]) if names else np.zeros(0, int)
+    back = np.argsort(order)  # eta in `names` order
+    Kc = Kc[np.ix_(back, back)]
+    Psi = (T @ Z)[:, back]  # the static shapes on the full DOFs
+
+    # Mean rigid motion and interior compliance (module docstring).
+    rigid_mass = G.T @ MG
+    A = np.linalg.solve(rigid_mass, MG.T @ Psi)
+    Ci = np.linalg.solve(rigid_mass, np.linalg.solve(rigid_mass, inertia.T @ phi).T)
     MPsi = np.empty_like(Psi)
     for c in range(dim):
         MPsi[c::dim] = Ms @ Psi[c::dim]
     Mn = Psi.T @ MPsi
     return CondensedStiffness(part, names, np.array(pts), 0.5 * (Kc + Kc.T), dim, A, centre, m_total,
-                              0.5 * (Mn + Mn.T), G.T @ MG)
+                              0.5 * (Mn + Mn.T), rigid_mass, 0.5 * (Ci + Ci.T))
