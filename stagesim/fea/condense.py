@@ -225,14 +225,17 @@ def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict
     if n_d:
         C = sp.csr_matrix((np.concatenate(cval), (np.concatenate(crow), np.concatenate(ccol))), shape=(n_d, ny))
         kkt = sp.bmat([[Kyy, C.T], [C, None]]).tocsc()
-        rhs = np.vstack([np.hstack([-Kyr.toarray(), np.zeros((ny, n_d)), inertia]),
-                         np.hstack([np.zeros((n_d, n_r)), np.eye(n_d), np.zeros((n_d, nr))])])
+        rhs = np.vstack([np.hstack([-Kyr.toarray(), np.zeros((ny, n_d))]),
+                         np.hstack([np.zeros((n_d, n_r)), np.eye(n_d)])])
         with factorize(kkt, settings.solver, dim, definite=False) as solve:
-            sol = solve(rhs)[:ny]
+            Y = solve(rhs)[:ny]
+            # A solve of its own (not more columns of the one above): the static shapes stay bit for bit
+            # those of the condensation without C_i, whatever the solver does with several right-hand sides.
+            phi = solve(np.vstack([inertia, np.zeros((n_d, nr))]))[:ny]
     else:
         with factorize(Kyy.tocsc(), settings.solver, dim) as solve:
-            sol = solve(np.hstack([-Kyr.toarray(), inertia]))
-    Y, phi = sol[:, :-nr], sol[:, -nr:]
+            Y = solve(-Kyr.toarray())
+            phi = solve(inertia)
     # z = Z eta on the reduced unknowns, eta = (rigid masters, distributing masters); K_c = Z^T K_r Z.
     Z = np.vstack([np.hstack([np.eye(n_r), np.zeros((n_r, n_d))]), Y])
     Kc = Z.T @ (Kr @ Z)
