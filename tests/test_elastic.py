@@ -175,6 +175,16 @@ def test_part_mesh_refinement_reaches_the_condensation(tmp_path):
         assert change.max() < 0.05
 
 
+def _saddle_problem(rng, definite: bool, nx: int = 30, ne: int = 12, nc: int = 6):
+    """A random mechanism-sized problem of _constrained_minimum: Hxx, Hxe, Hee of a positive definite H
+    (its first node direction held by nothing when not `definite`), the ties C and D."""
+    A = rng.normal(size=(nx + ne, nx + ne))
+    H = A @ A.T + (nx + ne) * np.eye(nx + ne)
+    if not definite:  # a node direction held by nothing but the ties: H_xx singular
+        H[0, :] = H[:, 0] = 0.0
+    return H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], rng.normal(size=(nc, nx)), rng.normal(size=(nc, ne))
+
+
 @pytest.mark.parametrize("definite", [True, False])
 def test_constrained_minimum_solves_the_saddle_point_system(definite):
     # The mechanism's node motions: Cholesky + Schur complement when H_xx is positive definite, the
@@ -182,15 +192,8 @@ def test_constrained_minimum_solves_the_saddle_point_system(definite):
     # K = S^T H S by the reduced form H_ee + H_ex R - D^T Lam (stagesim.condensed). Round-off tolerance.
     from stagesim.condensed import _constrained_minimum
 
-    rng = np.random.default_rng(7)
-    nx, ne, nc = 30, 12, 6
-    A = rng.normal(size=(nx + ne, nx + ne))
-    H = A @ A.T + (nx + ne) * np.eye(nx + ne)
-    if not definite:  # a node direction held by nothing but the ties: H_xx singular
-        H[0, :] = H[:, 0] = 0.0
-    Hxx, Hxe, Hee = H[:nx, :nx], H[:nx, nx:], H[nx:, nx:]
-    C = rng.normal(size=(nc, nx))
-    D = rng.normal(size=(nc, ne))
+    Hxx, Hxe, Hee, C, D = _saddle_problem(np.random.default_rng(7), definite)
+    nx, ne, nc = Hxx.shape[0], Hee.shape[0], C.shape[0]
     R, Lam = _constrained_minimum(Hxx, Hxe, C, D)
     kkt = np.block([[Hxx, C.T], [C, np.zeros((nc, nc))]])
     expected = np.linalg.solve(kkt, np.vstack([-Hxe, D]))
@@ -211,14 +214,8 @@ def test_constrained_minimum_with_interior_compliance(definite):
     from stagesim.condensed import _constrained_minimum
 
     rng = np.random.default_rng(11)
-    nx, ne, nc = 30, 12, 6
-    A = rng.normal(size=(nx + ne, nx + ne))
-    H = A @ A.T + (nx + ne) * np.eye(nx + ne)
-    if not definite:
-        H[0, :] = H[:, 0] = 0.0
-    Hxx, Hxe, Hee = H[:nx, :nx], H[:nx, nx:], H[nx:, nx:]
-    C = rng.normal(size=(nc, nx))
-    D = rng.normal(size=(nc, ne))
+    Hxx, Hxe, Hee, C, D = _saddle_problem(rng, definite)
+    nx, ne, nc = Hxx.shape[0], Hee.shape[0], C.shape[0]
     B = rng.normal(size=(nc, nc))
     Ci = 1e-2 * (B @ B.T + nc * np.eye(nc))
     R, Lam = _constrained_minimum(Hxx, Hxe, C, D, Ci)
