@@ -350,8 +350,8 @@ DERIVATIONS = {d.design: d for d in (
                "first_mode_x_hz": "derivation constraint: within 2675-2785 Hz (x axis)",
                "stiffness_ratio_x": "derivation constraint: within 0.175-0.225 (x axis)",
                "travel_x_m": "derivation objective: as near 25 um as the constraints allow (x axis)",
-               "lever_twist_x_hz": "reported by the derivation, not fitted (the lumped twist is 7-8 % above a 3-D "
-                                   "FEA, issue 13)",
+               "lever_twist_x_hz": "reported by the derivation, not fitted (the lumped twist is 2.6 % below a "
+                                   "3-D FEA of the same plate, docs/model.md)",
                **_both_methods({"coupling_xy_{method}_db": "x-sensor angle calibrated to it",
                                 "coupling_yx_max_{method}_db": "derivation constraint: at or below -33 dB with "
                                                                "aligned sensors (the model's); here with the "

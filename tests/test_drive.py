@@ -241,7 +241,7 @@ def test_stage_20hz_triangle_loop_widths(default_stage, default_statics, calibra
     assert charge.fraction == pytest.approx(0.016, abs=0.005)
     assert 0 < voltage.fraction - voltage.law_fraction < 0.004
     assert 0 < charge.fraction - charge.law_fraction < 0.004
-    # Travel: the full-range loop spans the model's static travel (24.43 um; within 1 %: the ringing and the
+    # Travel: the full-range loop spans the model's static travel (24.49 um; within 1 %: the ringing and the
     # hysteresis' share of the span) with both drives (nominal gain kept), and so the paper's 25 um (Fig. 9)
     # within issue 14's 5 %.
     for loop in (voltage, charge):

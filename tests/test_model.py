@@ -168,7 +168,7 @@ def test_first_in_plane_mode_of_the_y_axis_at_2p73_khz(default_modes):
     # Yong et al. 2009 Sec. IV: 2.73 kHz measured on both axes. The x mode is fitted (an input of
     # scripts/derive_yong2009.py, re-run by tests/test_derivation.py); the y axis is a consequence (the
     # same template turned by 90 degrees, with the other axis' parts in other places): +-3 %, issue 14's
-    # acceptance for the reference stage (measured 2682.7 Hz, -1.7 %).
+    # acceptance for the reference stage (measured 2676.3 Hz, -2.0 %).
     f = in_plane_stage_mode(default_modes, "y").frequency_hz
     assert f == pytest.approx(2730.0, rel=0.03)
 
@@ -208,7 +208,7 @@ def test_modes_are_mass_normalisable_and_ordered(default_modes, default_stage):
 @pytest.mark.slow
 def test_matrix_modes_match_free_vibration_simulation(default_stage, default_modes):
     # Issue 15: the first 10 modes within 0.1 % in free vibration at the chosen timestep. What is left is
-    # the semi-implicit Euler warping (omega h)^2/24, 0.079 % for the 10th mode (8.7 kHz) at 2.5 us, which
+    # the semi-implicit Euler warping (omega h)^2/24, 0.063 % for the 10th mode (7.8 kHz) at 2.5 us, which
     # stagesim.timestep predicts; the measured error must agree with that prediction to 2e-4.
     from stagesim.timestep import warped_frequency
 

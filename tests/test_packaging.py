@@ -67,11 +67,11 @@ def test_wheel_finds_the_default_stage_and_loads_the_plugins(installed, tmp_path
 @pytest.mark.slow
 def test_wheel_runs_statics_on_the_default_stage(installed, tmp_path):
     """``stagesim statics --json`` without a design argument, from the installed copy: the same numbers
-    as from the source tree (same code, same design file), 24.43 um of travel on x (validation.md). The
+    as from the source tree (same code, same design file), 24.49 um of travel on x (validation.md). The
     installed copy reads the test session's cache of condensed parts (the same content keys)."""
     code = "import sys; from stagesim.cli import main; sys.exit(main(['statics', '--json']))"
     out = json.loads(_run(installed, code, tmp_path))
     ref = json.loads(subprocess.run([sys.executable, "-m", "stagesim", "statics", "--json"], cwd=ROOT, check=True,
                                     capture_output=True, text=True).stdout)
     assert out == ref
-    assert out["travel_m"]["x"] == pytest.approx(24.43e-6, rel=1e-3)
+    assert out["travel_m"]["x"] == pytest.approx(24.49e-6, rel=1e-3)

@@ -156,7 +156,7 @@ def test_difference_is_signed_and_relative_to_the_paper():
 
 def test_scans_report_the_stack_voltage_and_warn_outside_its_range(default_stage):
     """The scans section's stack voltage report on two real scans of the default stage: the paper's 15 um
-    IRC + ff scan at 400 Hz stays inside 0 - 100 V; a 24 um one at 200 Hz (97 % of the travel, charge
+    IRC + ff scan at 400 Hz stays inside 0 - 100 V; a 24 um one at 200 Hz (98 % of the travel, charge
     drive) goes below 0 V. The JSON holds each scan's range and the overall range per axis; the text states
     the range and a warning naming exactly the scan that left it (and not the other)."""
     import json as _json

@@ -495,16 +495,16 @@ def _design_rails():
 
 
 def _near_full_range_m(stage, plant) -> float:
-    """97 % of the x travel over the stack's rails: 24.08 um on the default stage."""
+    """97 % of the x travel over the stack's rails: 23.76 um on the default stage."""
     from stagesim.scan.rollout import stage_travel_m
 
     return 0.97 * stage_travel_m(stage, plant)["x"]
 
 
 def test_stack_voltage_outside_the_rails_is_reported_not_clipped(default_stage, plant, irc):
-    """A 24 um IRC + ff scan at 200 Hz (97 % of the x travel) under charge drive: the charge stays within
+    """An IRC + ff scan over 97 % of the x travel at 200 Hz under charge drive: the charge stays within
     its rails (C_p x 0 ... C_p x 100 V, no sample saturated), but the stack voltage, which follows the charge
-    through the dielectric hysteresis, goes below the design's piezo.voltage_min = 0 V (measured -1.8 V):
+    through the dielectric hysteresis, goes below the design's piezo.voltage_min = 0 V:
     reported per axis over every physics step (so at least as far as the controller samples go), flagged,
     and left as simulated."""
     from stagesim.cli_scan import scan_json

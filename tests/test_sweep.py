@@ -62,7 +62,7 @@ def test_plant_poles_are_the_structural_modes(plant, default_modes):
 def test_first_mode_damping_matches_eq2(plant):
     # Eq. (2): zeta = 137.6 / (2 sqrt(2.958e8)) = 0.0040003. The default damping is calibrated at the
     # paper's omega_n (2737.3 Hz); stiffness-proportional, zeta = beta omega / 2 scales with frequency:
-    # our first modes (2676.8 / 2677.4 Hz) have 0.0040003 x f / 2737.3 (measured to 1e-5: the poles
+    # our first modes (2675.8 / 2676.3 Hz) have 0.0040003 x f / 2737.3 (measured to 1e-5: the poles
     # of the damped system against the undamped law), which is within 3 % of Eq. (2)'s (issue 14 allows
     # a factor 1.5 for the identified zeta; measured -2.2 %).
     lam = plant.poles
