@@ -264,16 +264,18 @@ def _colour_of(part) -> str:
 
 
 def _add_flexure_joints(body, flex: Flexure, origin: np.ndarray, beta: float, reverse: bool = False):
-    k = flex.stiffness.as_array()
+    # Python floats once per flexure, not per joint (the same doubles: the spec copies them).
+    k = flex.stiffness.as_array().tolist()
     axes = np.array(flex.axes)
     if reverse:
         axes = -axes  # the same springs seen from the other side
-    pos = np.array(flex.centre) - origin
+    axes = axes.tolist()
+    pos = (np.array(flex.centre) - origin).tolist()
     for i, dof in enumerate(DOF_NAMES):
         jtype = mujoco.mjtJoint.mjJNT_SLIDE if i < 3 else mujoco.mjtJoint.mjJNT_HINGE
         body.add_joint(
-            name=f"{flex.name}_{dof}", type=jtype, pos=pos.tolist(), axis=axes[i % 3].tolist(),
-            stiffness=[float(k[i]), 0.0, 0.0], damping=[float(beta * k[i]), 0.0, 0.0],
+            name=f"{flex.name}_{dof}", type=jtype, pos=pos, axis=axes[i % 3],
+            stiffness=[k[i], 0.0, 0.0], damping=[beta * k[i], 0.0, 0.0],
         )
 
 

@@ -10,8 +10,9 @@ written as a TOML string::
 
 The language is arithmetic only: numbers, names, ``+ - * / **``, unary ``+ -``, parentheses, the
 functions ``sqrt sin cos tan atan2 min max abs`` and the constant ``pi``. Expressions are parsed with
-:mod:`ast` and evaluated by walking the tree (never ``eval``). Parameters may refer to each other in
-any order; :func:`resolve_parameters` evaluates them in dependency order and refuses cycles.
+:mod:`ast` and evaluated by the tree turned into nested Python closures, once per expression (never
+``eval``). Parameters may refer to each other in any order; :func:`resolve_parameters` evaluates them in
+dependency order and refuses cycles.
 
 Every failure is a :class:`~stagesim.exceptions.DesignError` naming the key and the expression: an
 unknown name, a cycle, a syntax error, a division by zero, a non-finite result.
@@ -23,7 +24,7 @@ import ast
 import functools
 import math
 import operator
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 from stagesim.exceptions import DesignError
 
@@ -87,46 +88,70 @@ def _names(tree: ast.expr) -> frozenset[str]:
     return frozenset(n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and id(n) not in calls)
 
 
-def _eval(node: ast.expr, scope: Mapping[str, float], key: str, text: str) -> float:
+#: An expression compiled to nested closures: (scope, key, text) -> value. `key` and `text` are only for
+#: the messages of the errors it raises.
+Evaluator = Callable[[Mapping[str, float], str, str], float]
+
+
+@functools.lru_cache(maxsize=65536)
+def _compiled(node: ast.expr) -> Evaluator:
+    # Memoised like _parse (a tree is never mutated): a design sweep evaluates the same expressions for
+    # every variant, and calling the closures is about twice as fast as walking the tree each time. The
+    # operations, their order and the errors are those of a walk of the tree, node by node.
     if isinstance(node, ast.Constant):
-        return float(node.value)
+        constant = float(node.value)
+        return lambda scope, key, text: constant
     if isinstance(node, ast.Name):
-        if node.id in scope:
-            return scope[node.id]
-        if node.id in CONSTANTS:
-            return CONSTANTS[node.id]
-        known = ", ".join(sorted(set(scope) | set(CONSTANTS))) or "none"
-        raise DesignError(key, f"{text!r}: unknown name {node.id!r} (known names: {known})")
+        return functools.partial(_name_value, node.id)
     if isinstance(node, ast.UnaryOp):
-        return _UNARY[type(node.op)](_eval(node.operand, scope, key, text))
+        unary, operand = _UNARY[type(node.op)], _compiled(node.operand)
+        return lambda scope, key, text: unary(operand(scope, key, text))
     if isinstance(node, ast.BinOp):
-        a = _eval(node.left, scope, key, text)
-        b = _eval(node.right, scope, key, text)
-        try:
-            value = _BINARY[type(node.op)](a, b)
-        except ZeroDivisionError:
-            raise DesignError(key, f"{text!r}: division by zero") from None
-        except OverflowError:
-            raise DesignError(key, f"{text!r}: the result overflows") from None
-        if isinstance(value, complex):
-            raise DesignError(key, f"{text!r}: {a!r} ** {b!r} is not a real number")
-        return float(value)
+        return functools.partial(_binary_value, _BINARY[type(node.op)], _compiled(node.left), _compiled(node.right))
     if isinstance(node, ast.Call):
-        func, nargs = FUNCTIONS[node.func.id]
-        args = [_eval(a, scope, key, text) for a in node.args]
-        if (nargs is not None and len(args) != nargs) or (nargs is None and len(args) < 2):
-            want = f"{nargs}" if nargs is not None else "2 or more"
-            raise DesignError(key, f"{text!r}: {node.func.id} takes {want} arguments, got {len(args)}")
-        try:
-            return float(func(*args))
-        except (ValueError, OverflowError) as err:
-            raise DesignError(key, f"{text!r}: {node.func.id}{tuple(args)} is not defined ({err})") from None
-    raise DesignError(key, f"{text!r}: cannot evaluate")  # pragma: no cover - parse_expression refuses it
+        return functools.partial(_call_value, node.func.id, tuple(_compiled(a) for a in node.args))
+    raise AssertionError(f"cannot compile {ast.dump(node)}")  # pragma: no cover - _parse refuses it
+
+
+def _name_value(name: str, scope: Mapping[str, float], key: str, text: str) -> float:
+    if name in scope:
+        return scope[name]
+    if name in CONSTANTS:
+        return CONSTANTS[name]
+    known = ", ".join(sorted(set(scope) | set(CONSTANTS))) or "none"
+    raise DesignError(key, f"{text!r}: unknown name {name!r} (known names: {known})")
+
+
+def _binary_value(op, left: Evaluator, right: Evaluator, scope: Mapping[str, float], key: str, text: str) -> float:
+    a = left(scope, key, text)
+    b = right(scope, key, text)
+    try:
+        value = op(a, b)
+    except ZeroDivisionError:
+        raise DesignError(key, f"{text!r}: division by zero") from None
+    except OverflowError:
+        raise DesignError(key, f"{text!r}: the result overflows") from None
+    if isinstance(value, complex):
+        raise DesignError(key, f"{text!r}: {a!r} ** {b!r} is not a real number")
+    return float(value)
+
+
+def _call_value(name: str, arguments: tuple[Evaluator, ...], scope: Mapping[str, float], key: str,
+                text: str) -> float:
+    func, nargs = FUNCTIONS[name]
+    args = [a(scope, key, text) for a in arguments]
+    if (nargs is not None and len(args) != nargs) or (nargs is None and len(args) < 2):
+        want = f"{nargs}" if nargs is not None else "2 or more"
+        raise DesignError(key, f"{text!r}: {name} takes {want} arguments, got {len(args)}")
+    try:
+        return float(func(*args))
+    except (ValueError, OverflowError) as err:
+        raise DesignError(key, f"{text!r}: {name}{tuple(args)} is not defined ({err})") from None
 
 
 def evaluate(text: str, scope: Mapping[str, float], key: str) -> float:
     """Value of expression `text` with the parameter values `scope`; DesignError naming `key` otherwise."""
-    value = _eval(parse_expression(text, key), scope, key, text)
+    value = _compiled(parse_expression(text, key))(scope, key, text)
     if not math.isfinite(value):
         raise DesignError(key, f"{text!r} evaluates to {value!r}, not a finite number")
     return value

@@ -25,7 +25,7 @@ from stagesim.design.parse import design_from_dict
 from stagesim.design.schema import StageDesign
 from stagesim.exceptions import DesignError
 
-__all__ = ["design_to_dict", "design_to_toml", "replace_key", "set_value", "lookup_key", "numeric_keys"]
+__all__ = ["design_to_dict", "design_to_toml", "replace_key", "set_value", "with_value", "lookup_key", "numeric_keys"]
 
 
 def design_to_dict(design: StageDesign) -> dict:
@@ -48,25 +48,31 @@ def _entry_label(entry: dict, array: str) -> str | None:
     return entry.get("name")
 
 
-def _step(node, part: str, array: str, key: str, create: bool):
+def _slot(node, part: str, array: str, key: str, create: bool):
+    """The key (a table) or index (a list) that `part` names in `node`, the table entry created if missing
+    and `create`."""
     if isinstance(node, dict):
         if part not in node:
             if not create:
                 raise DesignError(key, f"unknown key: {part!r} is not set in the design file")
             node[part] = {}
-        return node[part]
+        return part
     if isinstance(node, list):
         if part.isdigit():
             i = int(part)
             if i >= len(node):
                 raise DesignError(key, f"index {i} is out of range (the list has {len(node)} entries)")
-            return node[i]
-        for entry in node:
+            return i
+        for i, entry in enumerate(node):
             if _entry_label(entry, array) == part:
-                return entry
+                return i
         names = [n for n in (_entry_label(e, array) for e in node) if n]
         raise DesignError(key, f"no entry named {part!r} in {array} (entries: {', '.join(names) or 'none'})")
     raise DesignError(key, f"{part!r}: cannot enter a value ({node!r}), only tables and lists")
+
+
+def _step(node, part: str, array: str, key: str, create: bool):
+    return node[_slot(node, part, array, key, create)]
 
 
 def _parent(data: dict, key: str, create: bool):
@@ -94,6 +100,33 @@ def set_value(data: dict, key: str, value) -> None:
     parameters); parsing the data afterwards says whether the key means something there.
     """
     node, last, _ = _parent(data, key, create=True)
+    _assign(node, last, key, value)
+
+
+def with_value(data: dict, key: str, value) -> dict:
+    """Design data `data` with the value at dotted `key` set to `value`, `data` left as it is.
+
+    The same path rules, created tables and errors as :func:`set_value`, but only the tables and lists on
+    the path to the key are copied; the rest is shared with `data`. The result is as good as a deep copy
+    edited in place as long as neither is changed in place afterwards (design data is only read once
+    parsed), and a design sweep's variants no longer copy the whole file each.
+    """
+    parts = key.split(".")
+    if not all(parts):
+        raise DesignError(key, "not a dotted key")
+    root = copy.copy(data)
+    node, array = root, ""
+    for part in parts[:-1]:
+        slot = _slot(node, part, array, key, create=True)
+        nxt = copy.copy(node[slot]) if isinstance(node[slot], (dict, list)) else node[slot]
+        node[slot] = nxt  # node is already a copy: the original's entry is untouched
+        array = part if isinstance(nxt, list) else array
+        node = nxt
+    _assign(node, parts[-1], key, value)
+    return root
+
+
+def _assign(node, last: str, key: str, value) -> None:
     if isinstance(node, list):
         if not last.isdigit() or int(last) >= len(node):
             raise DesignError(key, f"{last!r} is not an index of the list (0 .. {len(node) - 1})")
@@ -106,9 +139,7 @@ def set_value(data: dict, key: str, value) -> None:
 
 def replace_key(design: StageDesign, key: str, value) -> StageDesign:
     """Copy of `design` with the value at dotted `key` set to `value`, parsed and checked again."""
-    data = copy.deepcopy(design.source)
-    set_value(data, key, value)
-    return design_from_dict(data, copy_data=False)
+    return design_from_dict(with_value(design.source, key, value), copy_data=False)
 
 
 def numeric_keys(design: StageDesign) -> dict[str, object]:

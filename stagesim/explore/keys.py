@@ -14,7 +14,6 @@ are set to the same value: one sweep variable or one free dimension.
 
 from __future__ import annotations
 
-import copy
 import fnmatch
 import math
 import re
@@ -27,7 +26,7 @@ from stagesim.design.components import (
     CapacitiveSensor, ChargeAmplifier, DampingSpec, MaterialSpec, PiezoStack, SimulationSpec,
 )
 from stagesim.design.tables import unit_of
-from stagesim.design.write import set_value
+from stagesim.design.write import with_value
 from stagesim.exceptions import DesignError, InputError
 
 __all__ = [
@@ -188,13 +187,13 @@ def apply_values(design: StageDesign, values: dict[str, object]) -> StageDesign:
     """
     if not values:
         return design
-    data = copy.deepcopy(design.source)
+    data = design.source  # each key copies only its path (with_value); the base design is not changed
     for key, value in values.items():
         if isinstance(value, np.generic):
             value = value.item()
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise DesignError(key, f"must be a finite number in {key_unit(key)}, got {value!r}")
-        set_value(data, key, value)
+        data = with_value(data, key, value)
     return design_from_dict(data, copy_data=False)
 
 
