@@ -204,8 +204,8 @@ def irc_ff_scans(default_stage, plant, irc):
 
 
 _HYSTERESIS_GAP = ("the one-shot model inversion leaves the charge-drive hysteresis uncompensated: the IRC loop's "
-                   "low-frequency gain is 0.25 and the feedforward inverts the linear closed loop; measured 347 / 348 / "
-                   "354 / 369 nm (docs/scans.md); the refined feedforward meets it (test_refined_*)")
+                   "low-frequency gain is 0.25 and the feedforward inverts the linear closed loop; measured 347 / 347 / "
+                   "353 / 366 nm (docs/scans.md); the refined feedforward meets it (test_refined_*)")
 
 
 @pytest.mark.parametrize("f", list(PAPER_HARMONICS))
