@@ -79,7 +79,7 @@ from stagesim.statics import StaticsResult, compute_statics
 
 __all__ = [
     "REFERENCES", "MAC_MIN", "CLUSTER_REL", "IN_PLANE_MIN", "BAND_HZ", "PartMotions", "BoundMatch", "ModeRow", "AxisRow",
-    "CheckResult", "lumped_part_motions", "fea_part_motions", "weighted_mac", "mode_mac", "pair_modes", "compare",
+    "CheckResult", "lumped_part_motions", "fea_part_motions", "weighted_mac", "mode_mac", "subspace_mac", "clusters", "pair_modes", "compare",
     "run_check", "reference_analyses", "check_figure",
 ]
 
@@ -599,8 +599,8 @@ def compare(stage: Stage, modes: ModalResult, statics: StaticsResult, fea: dict,
 
     # Degenerate clusters: one subspace MAC per cluster against its paired reference modes.
     ref_analysis = "3d" if reference == "3d" else "plane_stress"
-    W = _metric(pm.mass, fea[ref_analysis].settings.dim)
     dim = fea[ref_analysis].settings.dim
+    W = _metric(pm.mass, dim)
     by_index = {r.index: k for k, r in enumerate(out_rows)}
     for group in clusters([m.frequency_hz for m in modes.modes]):
         members = [i for i in group if i in by_index and pairing[ref_analysis].get(i) is not None]

@@ -203,15 +203,13 @@ def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechan
                                   np.zeros((0, 6 * nb)), {name: _dense(B, nz) for name, B in maps.items()})
     C = np.zeros((6 * len(elastic), 6 * nn))
     D = np.zeros((6 * len(elastic), 6 * nb))
+    Ci = np.zeros((6 * len(elastic), 6 * len(elastic))) if layout.design.simulation.part_inertia == "static" else None
     for j, (part, ep) in enumerate(elastic.items()):
         k = 6 * node_index[(part, ep.nodes[0].name)]
-        C[6 * j:6 * j + 6, k:k + 6 * len(ep.nodes)] = shift(np.asarray(origins[part]) - np.asarray(ep.centre)) @ ep.mean_motion
+        P = shift(np.asarray(origins[part]) - np.asarray(ep.centre))
+        C[6 * j:6 * j + 6, k:k + 6 * len(ep.nodes)] = P @ ep.mean_motion
         D[6 * j:6 * j + 6, 6 * index[part]:6 * index[part] + 6] = np.eye(6)
-    Ci = None
-    if layout.design.simulation.part_inertia == "static":
-        Ci = np.zeros((6 * len(elastic), 6 * len(elastic)))
-        for j, (part, ep) in enumerate(elastic.items()):
-            P = shift(np.asarray(origins[part]) - np.asarray(ep.centre))
+        if Ci is not None:
             Ci[6 * j:6 * j + 6, 6 * j:6 * j + 6] = P @ ep.interior_compliance @ P.T
     R, Lam = _constrained_minimum(H[x, x], H[x, e], C, D, Ci)
     # K = S^T H S, S = [I; R]; stationarity (H_xx R + H_xe + C^T Lam = 0) and the ties (C R = D) reduce

@@ -8,12 +8,16 @@ condensation; the comparison with the continuum FEA of the whole plate is `stage
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from stagesim.condensed import mechanism_stiffness, shift, world_stiffness
+from stagesim.condensed import _constrained_minimum, mechanism_stiffness, shift, world_stiffness
+from stagesim.design import load_design
+from stagesim.design.write import replace_key
 from stagesim.elastic import ElasticPart, elastic_parts, is_elastic, part_nodes
+from stagesim.exceptions import DesignError
 from stagesim.fea.condense import condensed_part_stiffness
 from stagesim.fea.mesh import MeshSettings
 from stagesim.fea.model import FeaSettings, rigid_basis
@@ -158,10 +162,6 @@ def test_part_mesh_refinement_reaches_the_condensation(tmp_path):
     the notch block's condensed stiffness changes, by more than rounding (1e-6) and by less than 5 % in
     every diagonal term (the default mesh is within 0.5 % of the 3-across one for the lever, module notes
     of stagesim.elastic; 5 % leaves room for a small block's stub-dominated terms)."""
-    from pathlib import Path
-
-    from stagesim.design import load_design
-
     design = load_design(Path(__file__).parent / "data" / "notch_block.toml")
     design = dataclasses.replace(design, simulation=dataclasses.replace(design.simulation, parts="elastic"))
     fine = dataclasses.replace(design, simulation=dataclasses.replace(design.simulation, part_mesh_refinement=1.5))
@@ -190,8 +190,6 @@ def test_constrained_minimum_solves_the_saddle_point_system(definite):
     # The mechanism's node motions: Cholesky + Schur complement when H_xx is positive definite, the
     # saddle-point system by LU otherwise; both must equal the dense solve of [[H, C^T], [C, 0]] and give
     # K = S^T H S by the reduced form H_ee + H_ex R - D^T Lam (stagesim.condensed). Round-off tolerance.
-    from stagesim.condensed import _constrained_minimum
-
     Hxx, Hxe, Hee, C, D = _saddle_problem(np.random.default_rng(7), definite)
     nx, ne, nc = Hxx.shape[0], Hee.shape[0], C.shape[0]
     R, Lam = _constrained_minimum(Hxx, Hxe, C, D)
@@ -211,8 +209,6 @@ def test_constrained_minimum_with_interior_compliance(definite):
     # D eta - C xi carrying the energy 1/2 delta^T Ci^-1 delta. Both branches must equal the dense solve of
     # [[H, C^T], [C, -Ci]], and the reduced form H_ee + H_ex R - D^T Lam must be the Hessian of the whole
     # energy, S^T H S + (D - C R)^T Ci^-1 (D - C R). Round-off tolerance.
-    from stagesim.condensed import _constrained_minimum
-
     rng = np.random.default_rng(11)
     Hxx, Hxe, Hee, C, D = _saddle_problem(rng, definite)
     nx, ne, nc = Hxx.shape[0], Hee.shape[0], C.shape[0]
@@ -235,12 +231,6 @@ def test_constrained_minimum_with_interior_compliance(definite):
 
 
 def test_unknown_part_inertia_model_is_named():
-    from stagesim.design import load_design
-    from stagesim.design.write import replace_key
-    from stagesim.exceptions import DesignError
-
-    from pathlib import Path
-
     design = load_design(Path(__file__).resolve().parent / "data" / "notch_block.toml")
     with pytest.raises(DesignError, match="simulation.part_inertia"):
         replace_key(design, "simulation.part_inertia", "craig_bampton")

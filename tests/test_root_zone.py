@@ -15,6 +15,7 @@ from stagesim.check import run_check
 from stagesim.design import load_design
 from stagesim.design.write import replace_key
 from stagesim.stage import build_stage
+from stagesim.statics import compute_statics
 
 SPECIMEN = Path(__file__).resolve().parent / "data" / "notch_block.toml"
 #: The six block modes (the seventh, the stack pad on its notch near 100 kHz, is not compared).
@@ -89,8 +90,6 @@ def test_interior_compliance_brings_the_stiff_directions_to_the_fea(fea_cache, e
         assert abs(elastic_errors[label]) < 0.035, (label, elastic_errors)
         assert abs(elastic_errors[label]) < abs(guyan[label]), (label, elastic_errors, guyan)
     # Statics under the stack are loads at the nodes, not on the bodies: the option leaves them unchanged.
-    from stagesim.statics import compute_statics
-
     static = compute_statics(build_stage(load_design(SPECIMEN))).axes
     tied = compute_statics(build_stage(replace_key(load_design(SPECIMEN), "simulation.part_inertia", "guyan"))).axes
     for axis, row in static.items():
