@@ -143,10 +143,19 @@ def lump(names, specs) -> LumpedFlexure:
     return LumpedFlexure(tuple(names), tuple(float(v) for v in centre), tuple(map(tuple, axes)), K, C)
 
 
+#: Matrices of more numbers than one 6 x 6 block's upper triangle (a condensed mechanism's 66 x 66 has
+#: 2211) are written in hexadecimal: exact like ``repr`` and written in two thirds of its time, a
+#: millisecond of each evaluation of a design with elastic parts; the smaller ones stay readable.
+HEX_ABOVE = 21
+
+
 def format_matrix(matrix: np.ndarray) -> str:
     """Plugin text of a symmetric n x n matrix: n numbers if diagonal, else its upper triangle.
 
-    Numbers are written with ``repr`` so that the compiled model holds exactly these doubles.
+    Numbers are written exactly, so that the compiled model holds these doubles: with ``repr`` (the
+    shortest decimal that reads back the same) up to :data:`HEX_ABOVE` numbers, in C99 hexadecimal
+    notation (``float.hex``, e.g. ``0x1.8p+3`` for 12) above, which the plugin's ``strtod`` reads as
+    well; :func:`parse_matrix` reads both.
     """
     a = np.asarray(matrix, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] % 6:
@@ -155,7 +164,7 @@ def format_matrix(matrix: np.ndarray) -> str:
         values = np.diag(a)
     else:
         values = a[np.triu_indices(a.shape[0])]
-    text = " ".join(map(repr, values.tolist()))
+    text = " ".join(map(float.hex if values.size > HEX_ABOVE else repr, values.tolist()))
     _remember(text, values)
     return text
 
@@ -180,7 +189,11 @@ def parse_matrix(text: str, n: int = 6) -> np.ndarray:
     """Inverse of :func:`format_matrix` for an n x n matrix (also n^2 numbers, row-major); zeros if empty."""
     values = _FORMATTED.get(text)
     if values is None:
-        values = np.array(text.split(), dtype=float)  # correctly rounded, as float(): the same doubles
+        tokens = text.split()
+        if "x" in text:  # hexadecimal numbers among them (format_matrix's large matrices): exact
+            values = np.array([float.fromhex(t) if "x" in t else float(t) for t in tokens], dtype=float)
+        else:
+            values = np.array(tokens, dtype=float)  # correctly rounded, as float(): the same doubles
     out = np.zeros((n, n))
     if not values.size:
         return out

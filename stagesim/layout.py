@@ -129,6 +129,11 @@ class Flexure:
     model: str | None = None
 
     def links(self) -> tuple[tuple[str, tuple[float, float, float], FlexureStiffness], ...]:
+        """The springs the flexure is made of (:attr:`_links`: computed once per flexure, immutable)."""
+        return self._links
+
+    @functools.cached_property
+    def _links(self) -> tuple[tuple[str, tuple[float, float, float], FlexureStiffness], ...]:
         """The springs the flexure is made of: (name, centre [m], diagonal stiffness in the flexure frame).
 
         One for a notch or a leaf (the flexure itself). Two for a leaf pair, one per leaf at the leaf's

@@ -164,58 +164,103 @@ def _scaled_to(solids, mass: float) -> MassProperties:
 
 def _part_mass(layout: Layout) -> dict[str, MassProperties]:
     """Mass properties of each part: its material (or explicit mass), the lumped masses it carries, and
-    half of the material of each flexure attached to it."""
-    rho = layout.design.material.resolve().density
-    pieces: dict[str, list[MassProperties]] = {p.name: [] for p in layout.parts}
+    half of the material of each flexure attached to it.
+
+    Each part's pieces are first written as a hashable recipe (:func:`_piece`) and combined once per
+    recipe (:func:`_combined`, memoised): a design sweep's variant changes a few flexures, and only the
+    parts they join are combined again. The arrays returned are shared and read-only.
+    """
+    rho = float(layout.design.material.resolve().density)
+    recipes: dict[str, list[tuple]] = {p.name: [] for p in layout.parts}
     for part in layout.parts:
         if part.mass is not None:
             if part.mass > 0.0:
-                pieces[part.name].append(_scaled_to(part.solids, part.mass))
+                recipes[part.name].append(("scaled", tuple(part.solids), float(part.mass)))
         elif part.solids:
-            pieces[part.name].append(mass_properties(part.solids, part.density or rho))
+            recipes[part.name].append(("material", tuple(part.solids), float(part.density or rho)))
         for solid, mass in part.lumped:
-            pieces[part.name].append(_scaled_to((solid,), mass))
+            recipes[part.name].append(("scaled", (solid,), float(mass)))
     at_ends = layout.design.simulation.flexure_mass == "ends"
     ends = _flexure_ends(layout) if at_ends else {}
     for flex in layout.flexures:
-        half = mass_properties(flex.solids, rho).scaled(0.5)
         for side in (flex.parent, flex.child):
             if side != FRAME:
-                pieces[side].append(_collapsed_to(half, flex, ends[flex.name][side]) if at_ends else half)
-    return {name: combine(items) for name, items in pieces.items()}
+                if at_ends:
+                    end = tuple(float(v) for v in ends[flex.name][side])
+                    recipes[side].append(("half_at_end", tuple(flex.solids), rho, tuple(flex.axes[0]), end))
+                else:
+                    recipes[side].append(("half", tuple(flex.solids), rho))
+    return {name: _combined(tuple(items)) for name, items in recipes.items()}
+
+
+def _piece(kind: str, solids: tuple, value: float, *where) -> MassProperties:
+    """One piece of a part's mass from its recipe entry: ``("material", solids, density)``, ``("scaled",
+    solids, mass)`` (the solids' form carrying that mass), ``("half", solids, density)`` (half of a
+    flexure's material) or ``("half_at_end", solids, density, x axis, end point)`` (that half collapsed to
+    the flexure's end, :func:`_collapsed_to`)."""
+    if kind == "material":
+        return mass_properties(solids, value)
+    if kind == "scaled":
+        return _scaled_to(solids, value)
+    half = mass_properties(solids, value).scaled(0.5)
+    if kind == "half":
+        return half
+    axis, end = where
+    return _collapsed_to(half, axis, end)
+
+
+@functools.lru_cache(maxsize=4096)
+def _combined(recipe: tuple) -> MassProperties:
+    """The part's mass properties from its pieces' recipe (:func:`_part_mass`), read-only."""
+    props = combine([_piece(*item) for item in recipe])
+    props.com.flags.writeable = False
+    props.inertia.flags.writeable = False
+    return props
 
 
 def _flexure_ends(layout: Layout) -> dict[str, dict[str, np.ndarray]]:
     """The end of each flexure on each of its two sides, by flexure name: centre -/+ span/2 along its x
     axis, assigned to the side whose outline is nearer (the frame's shapes for the frame) [m].
 
-    The point-to-outline distances of all flexures are computed in one vectorised shapely call.
+    Memoised on what it depends on (each flexure's frame and span and the shapes of its two sides); the
+    arrays are shared and read-only.
     """
+    solids = {FRAME: tuple(layout.frame_solids), **{p.name: tuple(p.solids) for p in layout.parts}}
+    key = tuple((f.name, f.parent, f.child, tuple(f.centre), tuple(f.axes[0]), float(f.span),
+                 solids[f.parent], solids[f.child]) for f in layout.flexures)
+    return {name: dict(sides) for name, sides in _ends_of(key).items()}
+
+
+@functools.lru_cache(maxsize=256)
+def _ends_of(flexures: tuple) -> dict[str, dict[str, np.ndarray]]:
+    """:func:`_flexure_ends` of flexures given as (name, parent, child, centre, x axis, span, parent's
+    solids, child's solids); the point-to-outline distances of all of them in one vectorised shapely call."""
     polygons, points, owner = [], [], []  # one (outline, end point) pair per row; owner: (flexure, side, end)
-    candidates = {}
-    for i, flex in enumerate(layout.flexures):
-        x = np.asarray(flex.axes[0], dtype=float)
-        c = np.asarray(flex.centre, dtype=float)
-        a, b = c - 0.5 * flex.span * x, c + 0.5 * flex.span * x
-        candidates[flex.name] = (a, b)
-        for s, side in enumerate((flex.parent, flex.child)):
-            solids = layout.frame_solids if side == FRAME else layout.part(side).solids
+    candidates = []
+    for i, (_, _, _, centre, axis, span, parent_solids, child_solids) in enumerate(flexures):
+        x = np.asarray(axis, dtype=float)
+        c = np.asarray(centre, dtype=float)
+        a, b = c - 0.5 * span * x, c + 0.5 * span * x
+        a.flags.writeable = False
+        b.flags.writeable = False
+        candidates.append((a, b))
+        for s, side_solids in enumerate((parent_solids, child_solids)):
             for e, p in enumerate((a, b)):
-                for solid in solids:
+                for solid in side_solids:
                     polygons.append(_outline_polygon(solid.outline))
                     points.append((float(p[0]), float(p[1])))
                     owner.append((i, s, e))
-    dist = np.full((len(layout.flexures), 2, 2), math.inf)
+    dist = np.full((len(flexures), 2, 2), math.inf)
     if points:
         values = shapely.distance(np.array(polygons, dtype=object), shapely.points(np.array(points)))
         for (i, s, e), d in zip(owner, values):
             dist[i, s, e] = min(dist[i, s, e], float(d))
     out = {}
-    for i, flex in enumerate(layout.flexures):
-        a, b = candidates[flex.name]
+    for i, (name, parent, child, *_) in enumerate(flexures):
+        a, b = candidates[i]
         direct = dist[i, 0, 0] + dist[i, 1, 1]
         swapped = dist[i, 0, 1] + dist[i, 1, 0]
-        out[flex.name] = {flex.parent: a, flex.child: b} if direct <= swapped else {flex.parent: b, flex.child: a}
+        out[name] = {parent: a, child: b} if direct <= swapped else {parent: b, child: a}
     return out
 
 
@@ -226,15 +271,16 @@ def _outline_polygon(outline: tuple) -> Polygon:
     return Polygon(outline)
 
 
-def _collapsed_to(half: MassProperties, flex, end) -> MassProperties:
-    """A flexure half's mass moved to its end `end` and collapsed along the flexure's length.
+def _collapsed_to(half: MassProperties, axis, end) -> MassProperties:
+    """A flexure half's mass moved to its end `end` and collapsed along the flexure's length (`axis`,
+    its x axis in world coordinates).
 
     The lumped-mass placement of a beam element: each node carries half the mass. The half keeps its
     spread across the thickness and the depth (second moments S' = P S P, P = 1 - x x^T, x the flexure
     axis), so a deep flexure's share of the out-of-plane inertia stays; its spread along its length,
     which a mass at the node does not have, is removed. I = tr(S) 1 - S.
     """
-    x = np.asarray(flex.axes[0], dtype=float)
+    x = np.asarray(axis, dtype=float)
     S = 0.5 * np.trace(half.inertia) * np.eye(3) - half.inertia
     P = np.eye(3) - np.outer(x, x)
     S = P @ S @ P

@@ -310,6 +310,31 @@ def test_matrix_text_round_trip():
     assert len(format_matrix(sym).split()) == 21
 
 
+def test_large_matrices_are_written_in_hexadecimal_and_the_plugin_reads_the_same_doubles():
+    # format_matrix writes matrices of more than 21 numbers with float.hex (elements.HEX_ABOVE): the
+    # compiled element must hold exactly the doubles of the decimal text (both are exact notations), so
+    # the plugin's force on a perturbed pose is bit-identical. A 6 x 6 upper triangle (21 numbers)
+    # stays decimal; a 12 x 12 one (78) is hexadecimal and parse_matrix reads it back exactly.
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((6, 6))
+    K = a @ a.T * 1e6 + np.diag([1e7, 2e7, 3e7, 10.0, 20.0, 30.0])
+    decimal = " ".join(repr(v) for v in K[np.triu_indices(6)].tolist())
+    hexadecimal = " ".join(v.hex() for v in K[np.triu_indices(6)].tolist())
+    assert "x" not in format_matrix(K)
+    forces = []
+    for text in (decimal, hexadecimal):
+        model = mujoco.MjModel.from_xml_string(two_body_xml(stiffness=text))
+        data = mujoco.MjData(model)
+        data.qpos[:] = perturbed(model, model.qpos0, 0, 1e-4)
+        forces.append(plugin_force(model, data))
+    np.testing.assert_array_equal(forces[0], forces[1])
+    b = rng.standard_normal((12, 12))
+    big = b + b.T
+    text = format_matrix(big)
+    assert text.split()[0].lstrip("-").startswith("0x") and len(text.split()) == 78
+    np.testing.assert_array_equal(parse_matrix(" " + text, 12), big)  # parsed afresh, not remembered
+
+
 def test_parsing_a_matrix_this_process_formatted_reads_the_same_numbers():
     # parse_matrix remembers the numbers of the texts format_matrix wrote (the linear analysis reads
     # every element back from the compiled model): the same doubles as parsing the text afresh, and a
