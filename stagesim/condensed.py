@@ -41,6 +41,7 @@ map gives the notch's own part of it, C_f K_f e_f (the same wrench through notch
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,18 +50,92 @@ import scipy.linalg
 from stagesim.blas import single_blas_thread
 from stagesim.flexures.root import notch_root_compliance, series_root_stiffness
 from stagesim.flexures.root import transport as shift  # P(d), the rigid-motion transport
+from stagesim.flexures.stiffness import FlexureStiffness
 from stagesim.layout import FRAME, Flexure, Layout
 
 __all__ = ["MechanismStiffness", "mechanism_stiffness", "world_stiffness", "shift", "root_ends", "notch_with_roots"]
 
+#: Size of the memos of a flexure's own matrices (below): a sweep's variants repeat most flexures, and
+#: the keys are the few floats the matrices are made of (the axes tuples are themselves memoised by
+#: :mod:`stagesim.layout`, so hashing them is cheap). Keys compare floats by value, so inputs differing
+#: only in the sign of a zero share an entry; their matrices can differ only in the sign of zeros, which
+#: the assembly's sums into zero-initialised arrays do not keep.
+_MEMO_SIZE = 4096
 
-def _to_world(flex: Flexure, K: np.ndarray) -> np.ndarray:
-    """(6, 6) `K` given in the flexure frame, in world axes: T^T K T, T = blockdiag(F, F)."""
-    F = np.asarray(flex.axes, dtype=float)  # rows: flexure axes in world coordinates
+#: The block of a node's side: its motion is the node's own (module notes). Shared and read-only; the
+#: assembly skips the products with it, which are exact (each entry is one product by 1 plus zeros).
+_IDENTITY = np.eye(6)
+_IDENTITY.flags.writeable = False
+
+
+def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """np.linalg.solve(A, B) for the small systems of the assembly: LAPACK's dgesv (LU with partial
+    pivoting, the routine np.linalg.solve calls) through scipy's direct wrapper, without np.linalg.solve's
+    checks and error-state context, which cost a 6x6 system four times its own work. The solution is
+    C-ordered like np.linalg.solve's (and the same doubles: checked against it for 6x6 and 54x54 systems
+    with the numpy and scipy builds of this project).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        `A` is singular (as np.linalg.solve).
+    """
+    _, _, X, info = scipy.linalg.lapack.dgesv(A, B)
+    if info > 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return np.ascontiguousarray(X)
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """`a`, made read-only: the memoised matrices below are shared by every model built from them."""
+    a.flags.writeable = False
+    return a
+
+
+@functools.lru_cache(maxsize=_MEMO_SIZE)
+def _frame_transform(axes: tuple) -> np.ndarray:
+    """(6, 6) T = blockdiag(F, F) of a flexure's `axes` (rows: its axes in world coordinates), read-only:
+    a stiffness K in the flexure frame is T^T K T in world axes."""
+    F = np.asarray(axes, dtype=float)
     T = np.zeros((6, 6))
     T[:3, :3] = F
     T[3:, 3:] = F
-    return T.T @ K @ T
+    return _read_only(T)
+
+
+@functools.lru_cache(maxsize=_MEMO_SIZE)
+def _diagonal_world(axes: tuple, stiffness: FlexureStiffness) -> np.ndarray:
+    """Memoised :func:`world_stiffness` of a flexure with these `axes`, read-only."""
+    T = _frame_transform(axes)
+    return _read_only(T.T @ np.diag(stiffness.as_array()) @ T)
+
+
+@functools.lru_cache(maxsize=_MEMO_SIZE)
+def _notch_matrices(axes: tuple, stiffness: FlexureStiffness, half_span: float, depth: float, radius: float,
+                    thickness: float, youngs_modulus: float, poisson_ratio: float,
+                    ends: tuple[bool, bool]) -> tuple[np.ndarray, np.ndarray]:
+    """A notch with root zones (:func:`notch_with_roots`): (K_f, C_f K_f), both (6, 6), world axes,
+    read-only; C_f K_f maps its end-to-end deformation to the notch's own (module notes). Memoised on
+    everything they are made of."""
+    D = notch_root_compliance(youngs_modulus, poisson_ratio, depth, radius, thickness)
+    T = _frame_transform(axes)
+    K = T.T @ series_root_stiffness(stiffness.as_array(), half_span, D, ends) @ T
+    return _read_only(K), _read_only(_solve(_diagonal_world(axes, stiffness), K))
+
+
+def _notch(flex: Flexure, material, ends: tuple[bool, bool]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_notch_matrices` of a notch of this `material` (a resolved :class:`stagesim.materials.Material`)."""
+    return _notch_matrices(flex.axes, flex.stiffness, 0.5 * flex.span, flex.depth, flex.radius, flex.thickness,
+                           material.youngs_modulus, material.poisson_ratio, ends)
+
+
+@functools.lru_cache(maxsize=_MEMO_SIZE)
+def _leaf_force(point: tuple, centre: tuple, axes: tuple, stiffness: FlexureStiffness) -> tuple[np.ndarray, np.ndarray]:
+    """A leaf of a pair at `point` (the pair's centre `centre`): its stiffness K_i in world axes and
+    P_i^T K_i (P_i = P(point - centre)), the pair's force resultant per leaf deformation (module
+    notes); read-only."""
+    K = _diagonal_world(axes, stiffness)
+    return K, _read_only(shift(np.subtract(point, centre)).T @ K)
 
 
 def root_ends(flex: Flexure, elastic) -> tuple[bool, bool]:
@@ -75,15 +150,13 @@ def root_ends(flex: Flexure, elastic) -> tuple[bool, bool]:
 def notch_with_roots(flex: Flexure, design, ends: tuple[bool, bool]) -> np.ndarray:
     """(6, 6) stiffness of a notch at its centre in world axes with the root compliance of each flagged
     end in series (:func:`stagesim.flexures.root.series_root_stiffness`) [N/m, N/rad, N m/rad]."""
-    mat = design.material.resolve()
-    D = notch_root_compliance(mat.youngs_modulus, mat.poisson_ratio, flex.depth, flex.radius, flex.thickness)
-    return _to_world(flex, series_root_stiffness(flex.stiffness.as_array(), 0.5 * flex.span, D, ends))
+    return _notch(flex, design.material.resolve(), ends)[0].copy()
 
 
 def world_stiffness(flex: Flexure, stiffness=None) -> np.ndarray:
     """(6, 6) stiffness of a flexure (or of one of its links, `stiffness`) at its centre in world axes
     (diagonal in the flexure frame) [N/m, N/rad, N m/rad]."""
-    return _to_world(flex, np.diag((flex.stiffness if stiffness is None else stiffness).as_array()))
+    return _diagonal_world(flex.axes, flex.stiffness if stiffness is None else stiffness).copy()
 
 
 @dataclass(frozen=True)
@@ -140,14 +213,16 @@ def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechan
     node_index = {key: i for i, key in enumerate(nodes)}
     nb, nn = len(bodies), len(nodes)
     nz = 6 * (nb + nn)
+    # The material, resolved once for the notches with root zones (on the first that needs it).
+    material = functools.cache(layout.design.material.resolve)
 
     def side(part: str, link: str, point) -> list:
         """The side's motion x over (eta, xi) as (column offset, 6x6 block) terms (none on the frame)."""
         if part == FRAME:
             return []
         if part in elastic:
-            return [(6 * (nb + node_index[(part, link)]), np.eye(6))]
-        return [(6 * index[part], shift(np.asarray(point) - np.asarray(origins[part])))]
+            return [(6 * (nb + node_index[(part, link)]), _IDENTITY)]
+        return [(6 * index[part], shift(np.subtract(point, origins[part])))]
 
     def deformation(flex: Flexure, link: str, point) -> list:
         """e = x_child - x_parent as (column offset, block, sign) terms: B has at most two blocks."""
@@ -155,17 +230,25 @@ def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechan
                 [(k, T, -1.0) for k, T in side(flex.parent, link, point)])
 
     def blocks(terms, G=None) -> list:
-        """The 6 x nz map G B of the terms as (column offset, 6x6 block) pairs (G = 1 if not given)."""
-        return [(k, sign * T if G is None else G @ (sign * T)) for k, T, sign in terms]
+        """The 6 x nz map G B of the terms as (column offset, 6x6 block) pairs (G = 1 if not given; on a
+        node's side, T = 1, the block is +-G itself)."""
+        if G is None:
+            return [(k, sign * T) for k, T, sign in terms]
+        return [(k, sign * G if T is _IDENTITY else G @ (sign * T)) for k, T, sign in terms]
 
     H = np.zeros((nz, nz))
 
     def add(terms, Kw: np.ndarray) -> None:
-        # H += B^T Kw B, block by block (B is 6 x nz with two nonzero blocks).
+        # H += B^T Kw B, block by block (B is 6 x nz with two nonzero blocks, +-T): each block of H gets
+        # +-Ta^T Kw Tb, the sign that of sa sb (sa, sb = +-1: the same numbers as multiplying by them).
         for ka, Ta, sa in terms:
-            left = (sa * Ta.T) @ Kw
+            left = Kw if Ta is _IDENTITY else Ta.T @ Kw
             for kb, Tb, sb in terms:
-                H[ka:ka + 6, kb:kb + 6] += sb * (left @ Tb)
+                block = left if Tb is _IDENTITY else left @ Tb
+                if sa * sb > 0.0:
+                    H[ka:ka + 6, kb:kb + 6] += block
+                else:
+                    H[ka:ka + 6, kb:kb + 6] -= block
 
     maps = {}  # flexure -> its deformation map over (eta, xi) as (column offset, 6x6 block) pairs
     for flex in layout.flexures:
@@ -176,23 +259,23 @@ def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechan
             # deformation (the flexure equations' stresses), C_f K e of the end-to-end motion e.
             (name, point, _), = links
             terms = deformation(flex, name, point)
-            Kw = notch_with_roots(flex, layout.design, ends)
+            Kw, own = _notch(flex, material(), ends)
             add(terms, Kw)
-            maps[flex.name] = blocks(terms, np.linalg.solve(world_stiffness(flex), Kw))
+            maps[flex.name] = blocks(terms, own)
             continue
         if len(links) == 1:
             (name, point, k), = links
             terms = deformation(flex, name, point)
-            add(terms, world_stiffness(flex, k))
+            add(terms, _diagonal_world(flex.axes, k))
             maps[flex.name] = blocks(terms)
             continue
         force = []  # sum_i P_i^T K_i e_i
         for name, point, k in links:
             terms = deformation(flex, name, point)
-            Kw = world_stiffness(flex, k)
+            Kw, PtK = _leaf_force(point, flex.centre, flex.axes, k)
             add(terms, Kw)
-            force += blocks(terms, shift(np.asarray(point) - np.asarray(flex.centre)).T @ Kw)
-        G = np.linalg.solve(world_stiffness(flex), np.hstack([F for _, F in force]))
+            force += blocks(terms, PtK)
+        G = _solve(_diagonal_world(flex.axes, flex.stiffness), np.hstack([F for _, F in force]))
         maps[flex.name] = [(k, G[:, 6 * i:6 * i + 6]) for i, (k, _) in enumerate(force)]
     for part, ep in elastic.items():
         k = 6 * (nb + node_index[(part, ep.nodes[0].name)])
@@ -206,9 +289,9 @@ def _mechanism_stiffness(layout: Layout, elastic: dict, origins: dict) -> Mechan
     Ci = np.zeros((6 * len(elastic), 6 * len(elastic))) if layout.design.simulation.part_inertia == "static" else None
     for j, (part, ep) in enumerate(elastic.items()):
         k = 6 * node_index[(part, ep.nodes[0].name)]
-        P = shift(np.asarray(origins[part]) - np.asarray(ep.centre))
+        P = shift(np.subtract(origins[part], ep.centre))
         C[6 * j:6 * j + 6, k:k + 6 * len(ep.nodes)] = P @ ep.mean_motion
-        D[6 * j:6 * j + 6, 6 * index[part]:6 * index[part] + 6] = np.eye(6)
+        D[6 * j:6 * j + 6, 6 * index[part]:6 * index[part] + 6] = _IDENTITY
         if Ci is not None:
             Ci[6 * j:6 * j + 6, 6 * j:6 * j + 6] = P @ ep.interior_compliance @ P.T
     R, Lam = _constrained_minimum(H[x, x], H[x, e], C, D, Ci)
@@ -237,10 +320,15 @@ def _constrained_minimum(Hxx: np.ndarray, Hxe: np.ndarray, C: np.ndarray, D: np.
         kkt = np.block([[Hxx, C.T], [C, np.zeros((nc, nc)) if Ci is None else -Ci]])
         sol = np.linalg.solve(kkt, np.vstack([-Hxe, D]))
         return sol[:nx], sol[nx:]
-    Y = scipy.linalg.cho_solve(factor, np.hstack([Hxe, C.T]), check_finite=False)
-    Y1, Y2 = Y[:, :Hxe.shape[1]], Y[:, Hxe.shape[1]:]
+    # Y = Hxx^-1 [Hxe, C^T]. Hxe is zero in the columns of the elastic parts' bodies (their motion reaches
+    # the nodes through the ties only), so is Y there: only the other columns are solved (a triangular
+    # solve treats each column on its own: the same numbers as solving them all).
+    live = np.flatnonzero(Hxe.any(axis=0))
+    Y = scipy.linalg.cho_solve(factor, np.hstack([Hxe[:, live], C.T]), check_finite=False)
+    Y1, Y2 = np.zeros(Hxe.shape, order="F"), Y[:, len(live):]
+    Y1[:, live] = Y[:, :len(live)]
     # xi = -Y1 eta - Y2 lambda; C xi - Ci lambda = D eta gives (C Y2 + Ci) lambda = -(D + C Y1) eta.
-    Lam = -np.linalg.solve(C @ Y2 if Ci is None else C @ Y2 + Ci, D + C @ Y1)
+    Lam = -_solve(C @ Y2 if Ci is None else C @ Y2 + Ci, D + C @ Y1)
     return -Y1 - Y2 @ Lam, Lam
 
 

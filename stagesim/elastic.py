@@ -144,10 +144,21 @@ def part_nodes(layout: Layout, part: str) -> tuple[ElasticNode, ...]:
                  for name, point, _ in f.links())
 
 
-def is_elastic(layout: Layout, part) -> bool:
+def _nodes_by_part(layout: Layout) -> dict[str, tuple[ElasticNode, ...]]:
+    """:func:`part_nodes` of every part joined to a flexure, from one pass over the flexures (each
+    flexure's links computed once, not once per part)."""
+    nodes: dict[str, list] = {}
+    for f in layout.flexures:
+        mine = [ElasticNode(name, point, f.name) for name, point, _ in f.links()]
+        for part in dict.fromkeys((f.parent, f.child)):  # a part once, should a flexure join it to itself
+            nodes.setdefault(part, []).extend(mine)
+    return {part: tuple(n) for part, n in nodes.items()}
+
+
+def is_elastic(layout: Layout, part, nodes: tuple | None = None) -> bool:
     """Whether `part` is modelled elastic: selected (its own ``elastic`` or the design's
     ``simulation.parts``), with plate material and no explicit mass (a lumped body), not driven by a
-    stack, with two flexures or more."""
+    stack, with two flexures or more (`nodes`: its :func:`part_nodes`, if known)."""
     own = part.elastic
     if not (own if own is not None else layout.design.simulation.parts == "elastic"):
         return False
@@ -155,7 +166,7 @@ def is_elastic(layout: Layout, part) -> bool:
         return False
     if any(s.tip == part.name for s in layout.stacks):
         return False
-    return len(part_nodes(layout, part.name)) >= 2
+    return len(part_nodes(layout, part.name) if nodes is None else nodes) >= 2
 
 
 def part_mesh(refinement: float = 1.0) -> MeshSettings:
@@ -169,14 +180,12 @@ _LOADED: dict[tuple[str, tuple], tuple] = {}
 _LOADED_MAX = 256
 
 
-def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, mesh: MeshSettings,
-               profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    settings = FeaSettings(analysis="3d", mesh=mesh)
+def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, settings: FeaSettings,
+               material, profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     attachments = {n.name: n.point for n in nodes}
     coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
     mine = [r for r in regions if (r.role == "part" and r.owner == part) or
             (r.role == "flexure" and r.owner in attachments)]
-    material = layout.design.material.resolve()
     content = (tuple(mine), material, float(layout.design.plate_thickness), settings, tuple(attachments.items()),
                tuple(coupling.items()))
     # In memory the content itself is the key (frozen dataclasses and tuples of floats: hashed in
@@ -212,17 +221,20 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     The first call for a design meshes and condenses each part (seconds per part); later calls read the
     cache in `cache_dir` (default :func:`cache_folder`).
     """
-    candidates = [p for p in layout.parts if is_elastic(layout, p)]
+    nodes = _nodes_by_part(layout)
+    candidates = [p for p in layout.parts if is_elastic(layout, p, nodes.get(p.name, ()))]
     if not candidates:
         return {}
     regions = material_regions(layout)
     cache_dir = cache_folder() if cache_dir is None else cache_dir
     kinds = {f.name: f.kind for f in layout.flexures}
-    mesh = part_mesh(layout.design.simulation.part_mesh_refinement)
+    # What every part's condensation shares: its mesh settings and the material (resolved once).
+    settings = FeaSettings(analysis="3d", mesh=part_mesh(layout.design.simulation.part_mesh_refinement))
+    material = layout.design.material.resolve()
     out = {}
     profile = functools.cache(lambda: plate_profile(layout, check=True))
     for part in candidates:
-        nodes = part_nodes(layout, part.name)
-        K, A, centre, Ci = _condensed(part.name, nodes, layout, regions, cache_dir, kinds, mesh, profile)
-        out[part.name] = ElasticPart(part.name, nodes, K, A, tuple(float(v) for v in centre), Ci)
+        mine = nodes[part.name]
+        K, A, centre, Ci = _condensed(part.name, mine, layout, regions, cache_dir, kinds, settings, material, profile)
+        out[part.name] = ElasticPart(part.name, mine, K, A, tuple(float(v) for v in centre), Ci)
     return out

@@ -73,12 +73,17 @@ ROOT_FIT_STUBBY: dict[str, float | None] = {"x": 0.3997, "y": None, "z": 0.6223,
 FIT_RANGE = {"t_over_R": (0.2, 1.6), "b_over_2R": (1.0, 4.0)}
 
 
+#: The (6, 6) identity, copied by :func:`transport` (a copy costs a fifth of building it with np.eye).
+_IDENTITY = np.eye(6)
+_IDENTITY.flags.writeable = False
+
+
 def transport(d) -> np.ndarray:
     """(6, 6) P(d): the motion (u, theta) at o + d of a rigid motion given at o (small rotations).
 
     A compliance D located at a point p contributes P(c - p) D P(c - p)^T at a point c.
     """
-    P = np.eye(6)
+    P = _IDENTITY.copy()
     P[:3, 3:] = -skew(d)
     return P
 
@@ -137,9 +142,10 @@ def series_root_stiffness(k: np.ndarray, half_span: float, D: np.ndarray, ends: 
     if not any(ends):
         return np.diag(k)
     C = np.diag(1.0 / k)
+    root = np.diag(D)  # the same at both ends
     for flagged, x_end in zip(ends, (-half_span, half_span)):
         if flagged:
             P = transport((-x_end, 0.0, 0.0))
-            C = C + P @ np.diag(D) @ P.T
+            C = C + P @ root @ P.T
     K = np.linalg.inv(C)
     return 0.5 * (K + K.T)
