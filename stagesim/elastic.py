@@ -55,7 +55,7 @@ from stagesim.fea.model import FeaSettings
 from stagesim.fea.profile import PlateProfile, material_regions, plate_profile
 from stagesim.layout import Layout
 
-__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "PART_MESH", "part_mesh",
+__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "condensation_content", "PART_MESH", "part_mesh",
            "COUPLING", "cache_folder"]
 
 
@@ -180,14 +180,24 @@ _LOADED: dict[tuple[str, tuple], tuple] = {}
 _LOADED_MAX = 256
 
 
-def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, settings: FeaSettings,
-               material, profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def condensation_content(part: str, nodes, layout: Layout, regions, kinds: dict, settings: FeaSettings,
+                         material) -> tuple:
+    """Everything a part's condensation depends on, its cache key's content: the plate regions that are
+    meshed for it (the part's own, and each attached flexure's, a leaf pair's leaves by their own names
+    ``<pair>[i]``, as :func:`stagesim.fea.condense.condensed_part_stiffness` selects them), the material,
+    the plate thickness, the mesh settings, the attachment points and their couplings."""
     attachments = {n.name: n.point for n in nodes}
     coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
     mine = [r for r in regions if (r.role == "part" and r.owner == part) or
-            (r.role == "flexure" and r.owner in attachments)]
-    content = (tuple(mine), material, float(layout.design.plate_thickness), settings, tuple(attachments.items()),
-               tuple(coupling.items()))
+            (r.role == "flexure" and (r.owner in attachments or r.name in attachments))]
+    return (tuple(mine), material, float(layout.design.plate_thickness), settings, tuple(attachments.items()),
+            tuple(coupling.items()))
+
+
+def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, settings: FeaSettings,
+               material, profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    attachments = {n.name: n.point for n in nodes}
+    content = condensation_content(part, nodes, layout, regions, kinds, settings, material)
     # In memory the content itself is the key (frozen dataclasses and tuples of floats: hashed in
     # microseconds); on disk its digest.
     memo = (str(cache_dir), content)
@@ -199,6 +209,7 @@ def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict
         return _remember(memo, cached)
     # Only what is meshed needs the full profile and its checks (`profile()`, built once per layout); a
     # cached entry was checked when it was computed.
+    coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
     result = condensed_part_stiffness(profile(), part, attachments, settings, coupling=coupling)
     entry = (result.K, result.mean_motion, result.centre, result.interior_compliance)
     store_entry(cache_dir, CACHE_KIND, key, entry)

@@ -16,12 +16,12 @@ import pytest
 from stagesim.condensed import _constrained_minimum, mechanism_stiffness, shift, world_stiffness
 from stagesim.design import load_design
 from stagesim.design.write import replace_key
-from stagesim.elastic import ElasticPart, elastic_parts, is_elastic, part_nodes
+from stagesim.elastic import ElasticPart, condensation_content, elastic_parts, is_elastic, part_nodes
 from stagesim.exceptions import DesignError
 from stagesim.fea.condense import condensed_part_stiffness
 from stagesim.fea.mesh import MeshSettings
 from stagesim.fea.model import FeaSettings, rigid_basis
-from stagesim.fea.profile import plate_profile
+from stagesim.fea.profile import material_regions, plate_profile
 from stagesim.layout import build_layout
 from stagesim.linear import linear_system
 from stagesim.mjcf import build_model, flexure_deformation_rows
@@ -185,12 +185,14 @@ def _saddle_problem(rng, definite: bool, nx: int = 30, ne: int = 12, nc: int = 6
     return H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], rng.normal(size=(nc, nx)), rng.normal(size=(nc, ne))
 
 
-@pytest.mark.parametrize("definite", [True, False])
-def test_constrained_minimum_solves_the_saddle_point_system(definite):
+@pytest.mark.parametrize("definite, zero_columns", [(True, False), (False, False), (True, True)])
+def test_constrained_minimum_solves_the_saddle_point_system(definite, zero_columns):
     # The mechanism's node motions: Cholesky + Schur complement when H_xx is positive definite, the
     # saddle-point system by LU otherwise; both must equal the dense solve of [[H, C^T], [C, 0]] and give
     # K = S^T H S by the reduced form H_ee + H_ex R - D^T Lam (stagesim.condensed). Round-off tolerance.
     Hxx, Hxe, Hee, C, D = _saddle_problem(np.random.default_rng(7), definite)
+    if zero_columns:  # bodies reaching the nodes only through the ties (elastic parts): solved apart
+        Hxe[:, [1, 4, 5]] = 0.0
     nx, ne, nc = Hxx.shape[0], Hee.shape[0], C.shape[0]
     R, Lam = _constrained_minimum(Hxx, Hxe, C, D)
     kkt = np.block([[Hxx, C.T], [C, np.zeros((nc, nc))]])
@@ -234,3 +236,24 @@ def test_unknown_part_inertia_model_is_named():
     design = load_design(Path(__file__).resolve().parent / "data" / "notch_block.toml")
     with pytest.raises(DesignError, match="simulation.part_inertia"):
         replace_key(design, "simulation.part_inertia", "craig_bampton")
+
+
+def test_a_condensation_depends_on_the_leaves_joined_to_its_part(default_design):
+    """The cache content of a part's condensation (stagesim.elastic.condensation_content) holds every
+    plate region meshed with it, a leaf pair's leaves included (regions ``<pair>[i]``, owner the pair): a
+    thinner leaf changes the interface faces of the condensed part, so a sweep of the leaf thickness,
+    which leaves the leaf centres where they are, must not reuse the condensation of another thickness."""
+    def content(design):
+        lay = build_layout(design)
+        nodes = part_nodes(lay, "x_drive_bar")
+        kinds = {f.name: f.kind for f in lay.flexures}
+        regions = material_regions(lay)
+        out = condensation_content("x_drive_bar", nodes, lay, regions, kinds, FeaSettings(analysis="3d"),
+                                   design.material.resolve())
+        return out, {r.name for r in out[0]}
+
+    base, names = content(default_design)
+    assert {"x_drive_pair[0]", "x_drive_pair[1]"} <= names
+    thinner, _ = content(replace_key(default_design, "templates.axis.flexures.drive_pair.thickness", 0.5e-3))
+    assert thinner[4] == base[4]  # the attachment points stay
+    assert thinner != base
