@@ -20,7 +20,13 @@ from stagesim.stage import build_stage
 from conftest import DEFAULT_XML
 
 
-_NUMBER = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+# A number as the model's text writes it: decimal, or C99 hexadecimal (the condensed mechanism's matrix,
+# stagesim.elements.format_matrix), e.g. -0x1.8p+3.
+_NUMBER = re.compile(r"[-+]?0x[0-9a-fA-F]+(?:\.[0-9a-fA-F]*)?p[-+]?\d+|[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+
+
+def _value(token: str) -> float:
+    return float.fromhex(token) if "x" in token else float(token)
 
 
 def test_committed_mjcf_matches_regeneration(default_stage):
@@ -39,8 +45,8 @@ def test_committed_mjcf_matches_regeneration(default_stage):
         if x == y:
             continue
         assert _NUMBER.split(x) == _NUMBER.split(y), message  # the same words around the numbers
-        u = np.array([float(v) for v in _NUMBER.findall(x)])
-        v = np.array([float(w) for w in _NUMBER.findall(y)])
+        u = np.array([_value(v) for v in _NUMBER.findall(x)])
+        v = np.array([_value(w) for w in _NUMBER.findall(y)])
         assert np.all(np.abs(u - v) <= 1e-6 * max(np.abs(u).max(), np.abs(v).max())), message
 
 
