@@ -9,6 +9,8 @@ the solve about 2-3 times per mode).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -68,6 +70,22 @@ def _out_of_memory(A, name: str) -> str:
             "mesh (--elements-across, --part-size, --layers; docs/fea.md gives the cost of each)")
 
 
+def _pardiso_solver(pypardiso, mtype: int):
+    """A ``pypardiso.PyPardisoSolver`` of matrix type `mtype`.
+
+    Without ``PYPARDISO_MKL_RT`` in the environment, pypardiso looks for MKL's ``mkl_rt`` library at every
+    construction, by ``ctypes.util.find_library`` and then a recursive glob of ``sys.prefix`` (0.5-0.9 s
+    in this project's virtual environment, measured: a third of condensing a part). The library the first
+    construction loads is therefore named in ``PYPARDISO_MKL_RT`` for the later ones (and for worker
+    processes started afterwards); a path the user set is left as it is.
+    """
+    ps = pypardiso.PyPardisoSolver(mtype=mtype)
+    path = getattr(ps.libmkl, "_name", None)
+    if path and "PYPARDISO_MKL_RT" not in os.environ:
+        os.environ["PYPARDISO_MKL_RT"] = path
+    return ps
+
+
 def factorize(A: sp.spmatrix, solver: str = "auto", dim: int = 3, definite: bool = True) -> Factorization:
     """Factorise the square sparse matrix `A` (see :class:`Factorization`).
 
@@ -106,7 +124,7 @@ def factorize(A: sp.spmatrix, solver: str = "auto", dim: int = 3, definite: bool
         U = sp.csr_matrix((np.concatenate([T.data, np.zeros(n)]),
                            (np.concatenate([T.row, d]), np.concatenate([T.col, d]))), shape=A.shape)
     U.sort_indices()
-    ps = pypardiso.PyPardisoSolver(mtype=2 if definite else -2)
+    ps = _pardiso_solver(pypardiso, 2 if definite else -2)
     try:
         ps.factorize(U)
     except MemoryError:
