@@ -55,8 +55,8 @@ from stagesim.fea.model import FeaSettings
 from stagesim.fea.profile import PlateProfile, material_regions, plate_profile
 from stagesim.layout import Layout
 
-__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "condensation_content", "PART_MESH", "part_mesh",
-           "COUPLING", "cache_folder"]
+__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "condensation_content",
+           "PART_MESH", "part_mesh", "COUPLING", "cache_folder"]
 
 
 #: Mesh of the condensation: 3-D, 2 elements across each flexure stub, 4 mm in the parts, 3 layers (the

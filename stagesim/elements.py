@@ -19,6 +19,8 @@ This module holds the Python side of that element:
 
 from __future__ import annotations
 
+import base64
+import binascii
 from dataclasses import dataclass
 
 import mujoco
@@ -144,18 +146,22 @@ def lump(names, specs) -> LumpedFlexure:
 
 
 #: Matrices of more numbers than one 6 x 6 block's upper triangle (a condensed mechanism's 66 x 66 has
-#: 2211) are written in hexadecimal: exact like ``repr`` and written in two thirds of its time, a
-#: millisecond of each evaluation of a design with elastic parts; the smaller ones stay readable.
-HEX_ABOVE = 21
+#: 2211) are written as :data:`BINARY_PREFIX` and the base64 of their little-endian doubles: exact, and
+#: written and read in microseconds where the shortest decimals took 2-4 ms of every evaluation of a
+#: design with elastic parts; the smaller ones stay readable decimals.
+TEXT_MAX = 21
+
+#: Prefix of a matrix given as base64 doubles (the flexure plugin's README).
+BINARY_PREFIX = "b64:"
 
 
 def format_matrix(matrix: np.ndarray) -> str:
     """Plugin text of a symmetric n x n matrix: n numbers if diagonal, else its upper triangle.
 
-    Numbers are written exactly, so that the compiled model holds these doubles: with ``repr`` (the
-    shortest decimal that reads back the same) up to :data:`HEX_ABOVE` numbers, in C99 hexadecimal
-    notation (``float.hex``, e.g. ``0x1.8p+3`` for 12) above, which the plugin's ``strtod`` reads as
-    well; :func:`parse_matrix` reads both.
+    Numbers are written exactly, so that the compiled model holds these doubles: up to
+    :data:`TEXT_MAX` numbers with ``repr`` (the shortest decimal that reads back the same), above that as
+    ``b64:`` and the base64 (RFC 4648) of the numbers as little-endian IEEE-754 doubles, which the
+    plugin decodes; :func:`parse_matrix` reads both.
     """
     a = np.asarray(matrix, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] % 6:
@@ -164,14 +170,16 @@ def format_matrix(matrix: np.ndarray) -> str:
         values = np.diag(a)
     else:
         values = a[np.triu_indices(a.shape[0])]
-    text = " ".join(map(float.hex if values.size > HEX_ABOVE else repr, values.tolist()))
+    if values.size > TEXT_MAX:
+        text = BINARY_PREFIX + base64.b64encode(np.ascontiguousarray(values, dtype="<f8").tobytes()).decode("ascii")
+    else:
+        text = " ".join(map(repr, values.tolist()))
     _remember(text, values)
     return text
 
 
 #: The numbers of the matrices this process formatted lately, by their text. The linear analysis reads
-#: every element back from the compiled model (:func:`model_elements`), and parsing the 2211 numbers of
-#: a condensed 66 x 66 matrix costs as much as writing them (about 1 ms each); ``repr`` round-trips
+#: every element back from the compiled model (:func:`model_elements`); both notations round-trip
 #: exactly, so the remembered numbers are the parsed ones.
 _FORMATTED: dict[str, np.ndarray] = {}
 _FORMATTED_MAX = 16
@@ -189,11 +197,20 @@ def parse_matrix(text: str, n: int = 6) -> np.ndarray:
     """Inverse of :func:`format_matrix` for an n x n matrix (also n^2 numbers, row-major); zeros if empty."""
     values = _FORMATTED.get(text)
     if values is None:
-        tokens = text.split()
-        if "x" in text:  # hexadecimal numbers among them (format_matrix's large matrices): exact
-            values = np.array([float.fromhex(t) if "x" in t else float(t) for t in tokens], dtype=float)
+        if text.strip().startswith(BINARY_PREFIX):
+            try:
+                raw = base64.b64decode(text.strip()[len(BINARY_PREFIX):], validate=True)
+            except binascii.Error as err:
+                raise ModelError(f"a {FLEXURE_PLUGIN_NAME} matrix given as {BINARY_PREFIX!r} is not base64: "
+                                 f"{err}") from None
+            if len(raw) % 8:
+                raise ModelError(f"a {FLEXURE_PLUGIN_NAME} matrix given as {BINARY_PREFIX!r} has {len(raw)} bytes, "
+                                 "not whole 8-byte doubles")
+            values = np.frombuffer(raw, dtype="<f8").astype(float)
+        elif "x" in text:  # hexadecimal numbers among them, as the plugin's strtod reads them: exact
+            values = np.array([float.fromhex(t) if "x" in t else float(t) for t in text.split()], dtype=float)
         else:
-            values = np.array(tokens, dtype=float)  # correctly rounded, as float(): the same doubles
+            values = np.array(text.split(), dtype=float)  # correctly rounded, as float(): the same doubles
     out = np.zeros((n, n))
     if not values.size:
         return out

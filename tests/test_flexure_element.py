@@ -7,6 +7,8 @@ conserved without damping, a loop closed by the element has the modes of the sam
 configuration is refused at compile time with the key, value and unit.
 """
 
+import base64
+
 import mujoco
 import numpy as np
 import pytest
@@ -310,29 +312,50 @@ def test_matrix_text_round_trip():
     assert len(format_matrix(sym).split()) == 21
 
 
-def test_large_matrices_are_written_in_hexadecimal_and_the_plugin_reads_the_same_doubles():
-    # format_matrix writes matrices of more than 21 numbers with float.hex (elements.HEX_ABOVE): the
-    # compiled element must hold exactly the doubles of the decimal text (both are exact notations), so
-    # the plugin's force on a perturbed pose is bit-identical. A 6 x 6 upper triangle (21 numbers)
-    # stays decimal; a 12 x 12 one (78) is hexadecimal and parse_matrix reads it back exactly.
+def _b64(values) -> str:
+    return "b64:" + base64.b64encode(np.asarray(values, dtype="<f8").tobytes()).decode("ascii")
+
+
+def test_large_matrices_are_written_as_base64_doubles_and_the_plugin_reads_the_same_doubles():
+    # format_matrix writes matrices of more than 21 numbers as "b64:" + base64 of little-endian doubles
+    # (elements.TEXT_MAX): the compiled element must hold exactly the doubles of the decimal text (both
+    # notations are exact), so the plugin's force on a perturbed pose is bit-identical; the plugin's
+    # strtod reads hexadecimal numbers too. A 6 x 6 upper triangle (21 numbers) stays decimal; a 12 x 12
+    # one (78) is base64 and parse_matrix reads it back exactly.
     rng = np.random.default_rng(3)
     a = rng.standard_normal((6, 6))
     K = a @ a.T * 1e6 + np.diag([1e7, 2e7, 3e7, 10.0, 20.0, 30.0])
-    decimal = " ".join(repr(v) for v in K[np.triu_indices(6)].tolist())
-    hexadecimal = " ".join(v.hex() for v in K[np.triu_indices(6)].tolist())
-    assert "x" not in format_matrix(K)
+    upper = K[np.triu_indices(6)].tolist()
+    assert format_matrix(K) == " ".join(repr(v) for v in upper)
     forces = []
-    for text in (decimal, hexadecimal):
+    for text in (" ".join(repr(v) for v in upper), " ".join(v.hex() for v in upper), _b64(upper),
+                 " " + _b64(upper) + " "):
         model = mujoco.MjModel.from_xml_string(two_body_xml(stiffness=text))
         data = mujoco.MjData(model)
         data.qpos[:] = perturbed(model, model.qpos0, 0, 1e-4)
         forces.append(plugin_force(model, data))
+    assert np.any(forces[0] != 0.0)
     np.testing.assert_array_equal(forces[0], forces[1])
+    np.testing.assert_array_equal(forces[0], forces[2])
+    np.testing.assert_array_equal(forces[0], forces[3])
     b = rng.standard_normal((12, 12))
     big = b + b.T
     text = format_matrix(big)
-    assert text.split()[0].lstrip("-").startswith("0x") and len(text.split()) == 78
-    np.testing.assert_array_equal(parse_matrix(" " + text, 12), big)  # parsed afresh, not remembered
+    assert text.startswith("b64:")
+    np.testing.assert_array_equal(parse_matrix(text, 12), big)  # remembered
+    assert parse_matrix(" " + text, 12).tobytes() == big.tobytes()  # another text: decoded
+
+
+@pytest.mark.parametrize("value, expected", [
+    ("b64:AAAA", "base64 of little-endian doubles"),  # 3 bytes: not whole doubles
+    ("b64:@@@@AAAAAAA=", "base64 of little-endian doubles"),  # not of the alphabet
+    (_b64([1.0, 2.0, 3.0, 4.0, 5.0, float("nan")]), "finite numbers"),
+    (_b64([1.0, 2.0, -5.0, 1.0, 1.0, 1.0]), "negative diagonal entry 2"),
+])
+def test_bad_base64_matrix_is_a_compile_error_with_the_reason(value, expected):
+    with pytest.raises(ValueError, match="plugin"):
+        mujoco.MjModel.from_xml_string(two_body_xml(stiffness=value))
+    assert expected in plugins.last_error("flexure")
 
 
 def test_parsing_a_matrix_this_process_formatted_reads_the_same_numbers():

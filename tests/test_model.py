@@ -5,6 +5,7 @@ Acceptance targets are issue 2's, which take their numbers from Yong, Aphale & M
 that the committed design still reproduces the fit; every other check is independent of the fit.
 """
 
+import base64
 import re
 
 import mujoco
@@ -20,13 +21,42 @@ from stagesim.stage import build_stage
 from conftest import DEFAULT_XML
 
 
-# A number as the model's text writes it: decimal, or C99 hexadecimal (the condensed mechanism's matrix,
-# stagesim.elements.format_matrix), e.g. -0x1.8p+3.
+# A number as the model's text may write it: decimal or C99 hexadecimal (e.g. -0x1.8p+3); large
+# matrices are base64 doubles instead (_doubles).
 _NUMBER = re.compile(r"[-+]?0x[0-9a-fA-F]+(?:\.[0-9a-fA-F]*)?p[-+]?\d+|[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
 
 
 def _value(token: str) -> float:
     return float.fromhex(token) if "x" in token else float(token)
+
+
+def _doubles(attribute: str) -> np.ndarray:
+    """The numbers of a quoted ``"b64:..."`` attribute (stagesim.elements.format_matrix's large matrices)."""
+    return np.frombuffer(base64.b64decode(attribute.strip('"')[len("b64:"):], validate=True), dtype="<f8")
+
+
+def _same_but_round_off(committed: str, regenerated: str) -> bool:
+    """The two MJCF texts are the same but for the numbers of each attribute, which agree to 1e-6 of the
+    largest magnitude in that attribute (test below)."""
+    split = re.compile(r'("[^"]*")')
+    a, b = split.split(committed), split.split(regenerated)
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        if x == y:
+            continue
+        if x.startswith('"b64:') or y.startswith('"b64:'):  # a large matrix as base64 doubles
+            if not (x.startswith('"b64:') and y.startswith('"b64:')):
+                return False
+            u, v = _doubles(x), _doubles(y)
+        else:
+            if _NUMBER.split(x) != _NUMBER.split(y):  # the same words around the numbers
+                return False
+            u = np.array([_value(v) for v in _NUMBER.findall(x)])
+            v = np.array([_value(w) for w in _NUMBER.findall(y)])
+        if u.shape != v.shape or not np.all(np.abs(u - v) <= 1e-6 * max(np.abs(u).max(), np.abs(v).max())):
+            return False
+    return True
 
 
 def test_committed_mjcf_matches_regeneration(default_stage):
@@ -36,18 +66,21 @@ def test_committed_mjcf_matches_regeneration(default_stage):
     # differ between runs in a clean clone and in a used checkout by up to 1.1e-9 of their matrix's largest
     # entry (measured: the parts' meshes or the sparse solve are not bit-reproducible), while a stale file
     # (a changed dimension, flexure formula or mass) differs by far more than 1e-6.
-    committed, regenerated = DEFAULT_XML.read_text(), default_stage.xml()
-    message = "run `make models` to regenerate models/yong2009.xml"
-    split = re.compile(r'("[^"]*")')
-    a, b = split.split(committed), split.split(regenerated)
-    assert len(a) == len(b), message
-    for x, y in zip(a, b):
-        if x == y:
-            continue
-        assert _NUMBER.split(x) == _NUMBER.split(y), message  # the same words around the numbers
-        u = np.array([_value(v) for v in _NUMBER.findall(x)])
-        v = np.array([_value(w) for w in _NUMBER.findall(y)])
-        assert np.all(np.abs(u - v) <= 1e-6 * max(np.abs(u).max(), np.abs(v).max())), message
+    assert _same_but_round_off(DEFAULT_XML.read_text(), default_stage.xml()), \
+        "run `make models` to regenerate models/yong2009.xml"
+
+
+@pytest.mark.parametrize("relative, same", [(1e-12, True), (1e-3, False)])
+def test_regeneration_check_reads_the_base64_matrix(relative, same):
+    # The mechanism's matrix is base64 doubles in the MJCF (stagesim.elements.format_matrix): the check
+    # above must compare its numbers, tolerating the condensation's round-off between runs (1e-12 here)
+    # and catching a real change (1e-3).
+    committed = DEFAULT_XML.read_text()
+    match = re.search(r'"(b64:[^"]*)"', committed)
+    values = _doubles(f'"{match.group(1)}"').copy()
+    values[np.argmax(np.abs(values))] *= 1.0 + relative
+    changed = "b64:" + base64.b64encode(values.astype("<f8").tobytes()).decode("ascii")
+    assert _same_but_round_off(committed, committed.replace(match.group(1), changed)) is same
 
 
 def test_committed_mjcf_compiles_with_plain_mujoco(default_stage):

@@ -15,7 +15,9 @@
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
+#include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -32,6 +34,51 @@ inline void Warn(const char* format, ...) {
   std::vsnprintf(last_error, sizeof(last_error), format, args);
   va_end(args);
   mju_warning("%s", last_error);
+}
+
+// Decodes padded base64 (RFC 4648, standard alphabet) of little-endian IEEE-754 doubles into `out`;
+// false if a character is not of the alphabet, the padding is wrong or the bytes are not whole doubles.
+inline bool DecodeDoubles(const char* text, std::vector<double>* out) {
+  auto sextet = [](char c) -> int {
+    if (c >= 'A' && c <= 'Z') return c - 'A';
+    if (c >= 'a' && c <= 'z') return c - 'a' + 26;
+    if (c >= '0' && c <= '9') return c - '0' + 52;
+    if (c == '+') return 62;
+    if (c == '/') return 63;
+    return -1;
+  };
+  size_t n = std::strlen(text);
+  while (n && (text[n - 1] == ' ' || text[n - 1] == '\t' || text[n - 1] == '\n')) --n;  // trailing blanks
+  if (n % 4) return false;
+  std::vector<unsigned char> bytes;
+  bytes.reserve(n / 4 * 3);
+  for (size_t i = 0; i < n; i += 4) {
+    int v[4];
+    int pad = 0;
+    for (int k = 0; k < 4; ++k) {
+      const char c = text[i + k];
+      if (c == '=' && i + 4 == n && k >= 2) {
+        v[k] = 0;
+        ++pad;
+      } else if (pad) {
+        return false;  // data after padding
+      } else if ((v[k] = sextet(c)) < 0) {
+        return false;
+      }
+    }
+    const unsigned triple = (v[0] << 18) | (v[1] << 12) | (v[2] << 6) | v[3];
+    bytes.push_back(static_cast<unsigned char>(triple >> 16));
+    if (pad < 2) bytes.push_back(static_cast<unsigned char>(triple >> 8));
+    if (pad < 1) bytes.push_back(static_cast<unsigned char>(triple));
+  }
+  if (bytes.size() % 8) return false;
+  out->resize(bytes.size() / 8);
+  for (size_t j = 0; j < out->size(); ++j) {
+    std::uint64_t bits = 0;
+    for (int k = 7; k >= 0; --k) bits = (bits << 8) | bytes[8 * j + k];  // little-endian
+    std::memcpy(&(*out)[j], &bits, sizeof(double));
+  }
+  return true;
 }
 
 class ConfigReader {
@@ -74,11 +121,37 @@ class ConfigReader {
     return v;
   }
 
-  // A whitespace-separated list of at most `max_entries` finite numbers (empty if the key is absent).
+  // A whitespace-separated list of at most `max_entries` finite numbers (empty if the key is absent),
+  // or "b64:" and the base64 (RFC 4648, padded) of the numbers as little-endian IEEE-754 doubles: exact,
+  // and written and read in microseconds where the shortest decimals of a condensed mechanism's 2211
+  // numbers take milliseconds.
   std::vector<double> List(const char* key, const char* unit, int max_entries) {
     std::vector<double> out;
     const char* s = mj_getPluginConfig(m_, instance_, key);
     if (!s) return out;
+    const char* t = s;
+    while (*t == ' ' || *t == '\t' || *t == '\n') ++t;
+    if (std::strncmp(t, "b64:", 4) == 0) {
+      if (!DecodeDoubles(t + 4, &out)) {
+        Fail(key, "b64:...", unit, "must be 'b64:' and the base64 of little-endian doubles (8 bytes each)");
+        out.clear();
+        return out;
+      }
+      for (double v : out) {
+        if (!std::isfinite(v)) {
+          Fail(key, "b64:...", unit, "must be a list of finite numbers");
+          out.clear();
+          return out;
+        }
+      }
+      if (static_cast<int>(out.size()) > max_entries) {
+        char what[96];
+        std::snprintf(what, sizeof(what), "has more than %d entries", max_entries);
+        Fail(key, "b64:...", unit, what);
+        out.clear();
+      }
+      return out;
+    }
     const char* p = s;
     while (true) {
       while (*p == ' ' || *p == '\t' || *p == '\n') ++p;
