@@ -75,9 +75,9 @@ def _pardiso_solver(pypardiso, mtype: int):
 
     Without ``PYPARDISO_MKL_RT`` in the environment, pypardiso looks for MKL's ``mkl_rt`` library at every
     construction, by ``ctypes.util.find_library`` and then a recursive glob of ``sys.prefix`` (0.5-0.9 s
-    in this project's virtual environment, measured: a third of condensing a part). The library the first
-    construction loads is therefore named in ``PYPARDISO_MKL_RT`` for the later ones (and for worker
-    processes started afterwards); a path the user set is left as it is.
+    in this project's virtual environment, measured: about a seventh of condensing a part). The library
+    the first construction loads is therefore named in ``PYPARDISO_MKL_RT`` for the later ones (and for
+    worker processes started afterwards); a path the user set is left as it is.
     """
     ps = pypardiso.PyPardisoSolver(mtype=mtype)
     path = getattr(ps.libmkl, "_name", None)
