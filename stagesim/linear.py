@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 from scipy.linalg import null_space
 
+from stagesim.blas import single_blas_thread
 from stagesim.elements import element_jacobian, model_elements
 from stagesim.exceptions import AnalysisError
 
@@ -146,7 +147,17 @@ def relative_motion_map(model: mujoco.MjModel, data: mujoco.MjData, parent: str,
 
 
 def linear_system(model: mujoco.MjModel) -> LinearSystem:
-    """Linear model of `model` about qpos0 with loop constraints eliminated (see module notes)."""
+    """Linear model of `model` about qpos0 with loop constraints eliminated (see module notes).
+
+    Its dense algebra runs on one BLAS thread (:func:`stagesim.blas.single_blas_thread`): at the lumped
+    model's sizes threads cost more than they save (a 104-DOF stage: 19 ms with two threads, 5 ms with
+    one, measured on the 2-core development machine).
+    """
+    with single_blas_thread():
+        return _linear_system(model)
+
+
+def _linear_system(model: mujoco.MjModel) -> LinearSystem:
     simple = (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE))
     for j in range(model.njnt):
         # A ball or free joint may carry bodies held only by spring elements; its own spring (a

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.linalg
 
 from stagesim.annotations import Mechanism, model_mechanism
+from stagesim.blas import single_blas_thread
 from stagesim.exceptions import InputError
 from stagesim.kinetic import body_energy, body_jacobians, kinetic_energies
 from stagesim.linear import LinearSystem
@@ -178,7 +179,17 @@ def compute_modes(model: mujoco.MjModel, linear: LinearSystem, n: int = 10) -> M
     ------
     InputError
         `n` outside 1 .. the number of independent DOF (key ``n``).
+
+    Notes
+    -----
+    On one BLAS thread (as :func:`stagesim.linear.linear_system`): the generalised eigenproblem of a
+    104-DOF stage took 14.5 ms with two threads and a fraction of it with one.
     """
+    with single_blas_thread():
+        return _compute_modes(model, linear, n)
+
+
+def _compute_modes(model: mujoco.MjModel, linear: LinearSystem, n: int) -> ModalResult:
     Mr, Kr = linear.reduced_mass, linear.reduced_stiffness
     ndof = Mr.shape[0]
     if not 1 <= n <= ndof:

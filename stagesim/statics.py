@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from stagesim.blas import single_blas_thread
 from stagesim.exceptions import AnalysisError
 from stagesim.flexures.stress import beam_stations, notch_stations, notch_stress_concentration, section_max_stress_batch
 from stagesim.linear import site_displacement_map
@@ -146,7 +147,13 @@ def flexure_stresses(stage: Stage, q: np.ndarray, maps: dict | None = None) -> d
 
 
 def compute_statics(stage: Stage) -> StaticsResult:
-    """Statics of a stage built from a design (see :class:`StaticsResult`)."""
+    """Statics of a stage built from a design (see :class:`StaticsResult`), on one BLAS thread (as
+    :func:`stagesim.linear.linear_system`)."""
+    with single_blas_thread():
+        return _compute_statics(stage)
+
+
+def _compute_statics(stage: Stage) -> StaticsResult:
     if stage.design is None or stage.layout is None:
         raise AnalysisError("statics needs a design file (stresses and stack data are not in MJCF)")
     model, lin, design = stage.model, stage.linear, stage.design
