@@ -197,9 +197,10 @@ def parse_matrix(text: str, n: int = 6) -> np.ndarray:
     """Inverse of :func:`format_matrix` for an n x n matrix (also n^2 numbers, row-major); zeros if empty."""
     values = _FORMATTED.get(text)
     if values is None:
-        if text.strip().startswith(BINARY_PREFIX):
+        stripped = text.strip()
+        if stripped.startswith(BINARY_PREFIX):
             try:
-                raw = base64.b64decode(text.strip()[len(BINARY_PREFIX):], validate=True)
+                raw = base64.b64decode(stripped[len(BINARY_PREFIX):], validate=True)
             except binascii.Error as err:
                 raise ModelError(f"a {FLEXURE_PLUGIN_NAME} matrix given as {BINARY_PREFIX!r} is not base64: "
                                  f"{err}") from None

@@ -144,12 +144,7 @@ class ConfigReader {
           return out;
         }
       }
-      if (static_cast<int>(out.size()) > max_entries) {
-        char what[96];
-        std::snprintf(what, sizeof(what), "has more than %d entries", max_entries);
-        Fail(key, "b64:...", unit, what);
-        out.clear();
-      }
+      if (!WithinEntries(key, "b64:...", unit, out.size(), max_entries)) out.clear();
       return out;
     }
     const char* p = s;
@@ -165,16 +160,22 @@ class ConfigReader {
         return out;
       }
       out.push_back(v);
-      if (static_cast<int>(out.size()) > max_entries) {
-        char what[96];
-        std::snprintf(what, sizeof(what), "has more than %d entries", max_entries);
-        Fail(key, "...", unit, what);
+      if (!WithinEntries(key, "...", unit, out.size(), max_entries)) {
         out.clear();
         return out;
       }
       p = end;
     }
     return out;
+  }
+
+  // False (after reporting it) if a list of `size` entries has more than `max_entries`.
+  bool WithinEntries(const char* key, const char* shown, const char* unit, size_t size, int max_entries) {
+    if (static_cast<int>(size) <= max_entries) return true;
+    char what[96];
+    std::snprintf(what, sizeof(what), "has more than %d entries", max_entries);
+    Fail(key, shown, unit, what);
+    return false;
   }
 
   std::string String(const char* key) {
