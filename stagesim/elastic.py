@@ -159,14 +159,19 @@ def is_elastic(layout: Layout, part, nodes: tuple | None = None) -> bool:
     """Whether `part` is modelled elastic: selected (its own ``elastic`` or the design's
     ``simulation.parts``), with plate material and no explicit mass (a lumped body), not driven by a
     stack, with two flexures or more (`nodes`: its :func:`part_nodes`, if known)."""
-    own = part.elastic
-    if not (own if own is not None else layout.design.simulation.parts == "elastic"):
+    if not _selected(layout, part):
         return False
     if part.mass is not None or not _plate(part.solids, layout.design.plate_thickness):
         return False
     if any(s.tip == part.name for s in layout.stacks):
         return False
     return len(part_nodes(layout, part.name) if nodes is None else nodes) >= 2
+
+
+def _selected(layout: Layout, part) -> bool:
+    """Whether `part` asks to be elastic: its own ``elastic``, else the design's ``simulation.parts``."""
+    own = part.elastic
+    return own if own is not None else layout.design.simulation.parts == "elastic"
 
 
 def part_mesh(refinement: float = 1.0) -> MeshSettings:
@@ -232,6 +237,8 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     The first call for a design meshes and condenses each part (seconds per part); later calls read the
     cache in `cache_dir` (default :func:`cache_folder`).
     """
+    if not any(_selected(layout, p) for p in layout.parts):
+        return {}  # a rigid-part design: no flexure's links to walk (half a millisecond per build)
     nodes = _nodes_by_part(layout)
     candidates = [p for p in layout.parts if is_elastic(layout, p, nodes.get(p.name, ()))]
     if not candidates:

@@ -194,24 +194,47 @@ def _remember(text: str, values: np.ndarray) -> None:
 
 
 def parse_matrix(text: str, n: int = 6) -> np.ndarray:
-    """Inverse of :func:`format_matrix` for an n x n matrix (also n^2 numbers, row-major); zeros if empty."""
+    """Inverse of :func:`format_matrix` for an n x n matrix (also n^2 numbers, row-major); zeros if empty.
+
+    Returns a new array each call (a caller may change it); the matrices of texts read lately are
+    memoised (every evaluation of a design reads its elements back from the compiled model).
+    """
+    matrix = _PARSED.get((text, n))
+    if matrix is None:
+        matrix = _matrix_of(_values_of(text), n)
+        if len(_PARSED) >= _FORMATTED_MAX:
+            del _PARSED[next(iter(_PARSED))]
+        _PARSED[(text, n)] = matrix
+    return matrix.copy()
+
+
+#: The matrices :func:`parse_matrix` built lately, by (text, n).
+_PARSED: dict[tuple[str, int], np.ndarray] = {}
+
+
+def _values_of(text: str) -> np.ndarray:
+    """The numbers of a plugin matrix text (decimal, hexadecimal or ``b64:`` doubles), exactly."""
     values = _FORMATTED.get(text)
-    if values is None:
-        stripped = text.strip()
-        if stripped.startswith(BINARY_PREFIX):
-            try:
-                raw = base64.b64decode(stripped[len(BINARY_PREFIX):], validate=True)
-            except binascii.Error as err:
-                raise ModelError(f"a {FLEXURE_PLUGIN_NAME} matrix given as {BINARY_PREFIX!r} is not base64: "
-                                 f"{err}") from None
-            if len(raw) % 8:
-                raise ModelError(f"a {FLEXURE_PLUGIN_NAME} matrix given as {BINARY_PREFIX!r} has {len(raw)} bytes, "
-                                 "not whole 8-byte doubles")
-            values = np.frombuffer(raw, dtype="<f8").astype(float)
-        elif "x" in text:  # hexadecimal numbers among them, as the plugin's strtod reads them: exact
-            values = np.array([float.fromhex(t) if "x" in t else float(t) for t in text.split()], dtype=float)
-        else:
-            values = np.array(text.split(), dtype=float)  # correctly rounded, as float(): the same doubles
+    if values is not None:
+        return values
+    stripped = text.strip()
+    if stripped.startswith(BINARY_PREFIX):
+        try:
+            raw = base64.b64decode(stripped[len(BINARY_PREFIX):], validate=True)
+        except binascii.Error as err:
+            raise ModelError(f"a {FLEXURE_PLUGIN_NAME} matrix given as {BINARY_PREFIX!r} is not base64: "
+                             f"{err}") from None
+        if len(raw) % 8:
+            raise ModelError(f"a {FLEXURE_PLUGIN_NAME} matrix given as {BINARY_PREFIX!r} has {len(raw)} bytes, "
+                             "not whole 8-byte doubles")
+        return np.frombuffer(raw, dtype="<f8").astype(float)
+    if "x" in text:  # hexadecimal numbers among them, as the plugin's strtod reads them: exact
+        return np.array([float.fromhex(t) if "x" in t else float(t) for t in text.split()], dtype=float)
+    return np.array(text.split(), dtype=float)  # correctly rounded, as float(): the same doubles
+
+
+def _matrix_of(values: np.ndarray, n: int) -> np.ndarray:
+    """The n x n matrix of n (diagonal), n (n + 1) / 2 (upper triangle) or n^2 numbers."""
     out = np.zeros((n, n))
     if not values.size:
         return out

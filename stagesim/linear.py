@@ -133,17 +133,18 @@ def relative_motion_map(model: mujoco.MjModel, data: mujoco.MjData, parent: str,
     axes : (3, 3) float
         Rows: frame axes in world coordinates.
     """
-    rows = []
-    for name in (child, parent):
+    jac = np.zeros((4, 3, model.nv))  # child's jp, jr, parent's jp, jr (mj_jac writes every entry)
+    at = np.asarray(point, dtype=float)
+    for k, name in enumerate((child, parent)):
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
         if body < 0:
             raise AnalysisError(f"body {name!r} not in the model")
-        jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-        mujoco.mj_jac(model, data, jp, jr, np.asarray(point, dtype=float), body)
-        rows.append((jp, jr))
+        mujoco.mj_jac(model, data, jac[2 * k], jac[2 * k + 1], at, body)
     F = np.asarray(axes, dtype=float)
-    (jpc, jrc), (jpp, jrp) = rows
-    return np.vstack([F @ (jpc - jpp), F @ (jrc - jrp)])
+    out = np.empty((6, model.nv))
+    out[:3] = F @ (jac[0] - jac[2])
+    out[3:] = F @ (jac[1] - jac[3])
+    return out
 
 
 def linear_system(model: mujoco.MjModel) -> LinearSystem:
