@@ -59,6 +59,11 @@ def _common(p) -> None:
                    help="local worker processes (default: every core; 1 = this process)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the evaluations on this Dask distributed scheduler, e.g. tcp://host:8786")
+    p.add_argument("--rigid-parts", action="store_true",
+                   help="every part rigid (simulation.parts = \"rigid\", no part's own elastic): a screening "
+                        "run, milliseconds per variant where a variant that changes a flexure joined to an "
+                        "elastic part condenses that part again (seconds); rigid parts are about 16 %% stiff "
+                        "in plane on the reference plate (docs/design-sweeps.md)")
     p.add_argument("--json", action="store_true", help="print one JSON object (no progress bar)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
@@ -75,10 +80,13 @@ def _check_common(args) -> None:
 
 
 def _load(args):
+    """The design file's design, and the one the run evaluates (every part rigid with --rigid-parts)."""
     from stagesim.cli import default_design_path
     from stagesim.design import load_design
+    from stagesim.explore.evaluate import with_rigid_parts
 
-    return load_design(Path(args.design) if args.design else default_design_path())
+    design = load_design(Path(args.design) if args.design else default_design_path())
+    return design, (with_rigid_parts(design) if args.rigid_parts else design)
 
 
 def _show_progress(args) -> bool:
@@ -157,16 +165,34 @@ def _cmd_sweep(args) -> int:
     from stagesim.explore.evaluate import metric_columns
     from stagesim.explore.keys import key_unit, parse_vary
     from stagesim.explore.progress import ProgressBar
+    from stagesim.explore.condensations import condensation_plan
     from stagesim.explore.design_sweep import grid, run_sweep
 
     _check_common(args)
-    base = _load(args)
+    _, base = _load(args)
     variables = [parse_vary(spec, base) for spec in args.vary]
     total = len(grid(variables))
+    plan = condensation_plan(base, variables)
     bar = ProgressBar("sweep") if _show_progress(args) else None
+    told = args.json or not plan.to_compute
+
+    def progress(done, all_, counts):
+        # The first call comes once the sweep's options are checked, before any variant runs: the notice
+        # is not printed for a run that stops on bad input.
+        nonlocal told
+        if not told:
+            told = True
+            parts = ", ".join(f"{name} ({n})" for name, n in plan.by_part.items())
+            print(f"stagesim: {plan.variants} of {total} variants change elastic parts that are not cached: "
+                  f"{plan.to_compute} condensations to compute, a 3-D FEA of one part each (seconds; "
+                  f"parts: {parts}); --rigid-parts screens the grid in milliseconds per variant "
+                  "(docs/design-sweeps.md)", file=sys.stderr)
+        if bar is not None:
+            bar(done, all_, counts)
+
     try:
         result = run_sweep(base, variables, n_modes=args.modes, workers=args.workers, scheduler=args.scheduler,
-                           csv_path=args.csv, resume=args.resume, progress=bar)
+                           csv_path=args.csv, resume=args.resume, progress=progress)
     except KeyboardInterrupt:  # while the workers were starting: nothing evaluated yet
         if bar is not None:
             bar.close()
@@ -188,7 +214,9 @@ def _cmd_sweep(args) -> int:
             "design": args.design, "variables": [
                 {"name": v.name, "keys": list(v.keys), "values": list(v.values), "unit": key_unit(v.keys[0])}
                 for v in variables],
-            "total": total, "counts": result.counts, "resumed": result.resumed, "interrupted": result.interrupted,
+            "total": total, "rigid_parts": bool(args.rigid_parts), "condensations_to_compute": plan.to_compute,
+            "condensations_by_part": plan.by_part,
+            "counts": result.counts, "resumed": result.resumed, "interrupted": result.interrupted,
             "elapsed_s": result.elapsed_s, "csv": args.csv, "plots": plots, "units": units,
             "rows": [{c: _jsonable(r.get(c)) for c in result.columns} for r in result.rows],
         }))
@@ -211,8 +239,9 @@ def _cmd_sweep(args) -> int:
 def _cmd_optimize(args) -> int:
     from stagesim.design import design_to_toml
     from stagesim.exceptions import InputError
+    from stagesim.explore.condensations import changed_elastic_parts
     from stagesim.explore.evaluate import design_axes, numeric_columns
-    from stagesim.explore.keys import key_unit, parse_constraint, parse_free
+    from stagesim.explore.keys import apply_values, key_unit, parse_constraint, parse_free
     from stagesim.explore.optimize import optimize
     from stagesim.explore.progress import StatusLine
     from stagesim.explore.design_sweep import write_csv
@@ -222,7 +251,7 @@ def _cmd_optimize(args) -> int:
         raise InputError("--maxiter", f"must be >= 1, got {args.maxiter}")
     if args.popsize < 1:
         raise InputError("--popsize", f"must be >= 1, got {args.popsize}")
-    base = _load(args)
+    original, base = _load(args)
     free = [parse_free(spec, base) for spec in args.free]
     axes = design_axes(base)
     columns = numeric_columns(args.modes, axes)
@@ -234,6 +263,11 @@ def _cmd_optimize(args) -> int:
     output = Path(args.output)
     if not output.parent.exists():
         raise InputError("--output", f"directory {str(output.parent)!r} does not exist")
+    changed = changed_elastic_parts(base, free)
+    if changed and not args.json:
+        print(f"stagesim: the free dimensions change elastic parts ({', '.join(changed)}): almost every "
+              "candidate condenses them again, a 3-D FEA of one part each (seconds); --rigid-parts "
+              "searches in milliseconds per candidate (docs/design-sweeps.md)", file=sys.stderr)
     status = StatusLine(objective) if _show_progress(args) else None
     try:
         result = optimize(base, free, objective, maximize=bool(args.maximize), constraints=constraints,
@@ -250,13 +284,19 @@ def _cmd_optimize(args) -> int:
             status.close()
     goal = f"{'maximize' if args.maximize else 'minimize'} {objective}"
     if result.design is not None:
+        # With --rigid-parts the optimum's dimensions go into the file's own design (its part model kept):
+        # the search was a screening; the header says so.
+        written = result.design if not args.rigid_parts else apply_values(
+            original, {key: result.values[v.name] for v in free for key in v.keys})
         header = (f"Written by: stagesim design optimize ({goal}"
                   + "".join(f", {c}" for c in constraints) + ")\n"
                   + f"base design: {args.design or 'models/yong2009.toml'}\n"
                   + "free: " + ", ".join(f"{v.name} in [{v.lower!r}, {v.upper!r}]" for v in free) + "\n"
+                  + ("searched with rigid parts (--rigid-parts); the design keeps its own part model: "
+                     "check it with stagesim statics and modes\n" if args.rigid_parts else "")
                   + ("all constraints met" if result.feasible else "NO FEASIBLE DESIGN FOUND: least violation"))
         try:
-            output.write_text(design_to_toml(result.design, header=header))
+            output.write_text(design_to_toml(written, header=header))
         except OSError as err:
             raise InputError("--output", f"cannot write {str(output)!r}: {err.strerror}") from err
     if args.history:
@@ -274,6 +314,7 @@ def _cmd_optimize(args) -> int:
                              "value": _jsonable(result.row.get(c.column)),
                              "satisfied": c.satisfied(result.row.get(c.column))} for c in constraints],
             "evaluations": result.evaluations, "elapsed_s": result.elapsed_s, "history": args.history,
+            "rigid_parts": bool(args.rigid_parts), "elastic_parts_changed": list(changed),
             "row": {k: _jsonable(v) for k, v in result.row.items()},
         }))
         return 0

@@ -48,14 +48,15 @@ from pathlib import Path
 
 import numpy as np
 
-from stagesim.fea.cache import cache_key, cache_root, load_entry, store_entry
+from stagesim.fea.cache import cache_key, cache_root, entry_path, load_entry, store_entry
 from stagesim.fea.condense import condensed_part_stiffness
 from stagesim.fea.mesh import MeshSettings
 from stagesim.fea.model import FeaSettings
 from stagesim.fea.profile import PlateProfile, material_regions, plate_profile
 from stagesim.layout import Layout
 
-__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "part_nodes", "is_elastic", "condensation_content",
+__all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "pending_condensations", "selects_elastic", "part_nodes",
+           "is_elastic", "condensation_content", "condensation_contents",
            "PART_MESH", "part_mesh", "COUPLING", "cache_folder"]
 
 
@@ -174,6 +175,13 @@ def _selected(layout: Layout, part) -> bool:
     return own if own is not None else layout.design.simulation.parts == "elastic"
 
 
+def selects_elastic(design) -> bool:
+    """Whether any part of `design` (a StageDesign) asks to be elastic (its own ``elastic`` or the
+    design's ``simulation.parts``): if none does, no layout of it or of its variants has elastic parts."""
+    wide = design.simulation.parts == "elastic"
+    return any(p.elastic if p.elastic is not None else wide for p in design.mechanism.parts)
+
+
 def part_mesh(refinement: float = 1.0) -> MeshSettings:
     """The condensation mesh: :data:`PART_MESH`, refined by `refinement` (``simulation.part_mesh_refinement``)."""
     return PART_MESH.refined(refinement)
@@ -199,25 +207,59 @@ def condensation_content(part: str, nodes, layout: Layout, regions, kinds: dict,
             tuple(coupling.items()))
 
 
-def _condensed(part: str, nodes, layout: Layout, regions, cache_dir, kinds: dict, settings: FeaSettings,
-               material, profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    attachments = {n.name: n.point for n in nodes}
-    content = condensation_content(part, nodes, layout, regions, kinds, settings, material)
-    # In memory the content itself is the key (frozen dataclasses and tuples of floats: hashed in
-    # microseconds); on disk its digest.
-    memo = (str(cache_dir), content)
+@dataclass(frozen=True)
+class _Condensation:
+    """One elastic part's condensation as a layout asks for it: the part, its nodes, and the content of
+    its cache key (:func:`condensation_content`)."""
+
+    part: str
+    nodes: tuple
+    content: tuple
+
+
+def _condensations(layout: Layout) -> list[_Condensation]:
+    """The condensation every elastic part of `layout` needs, in layout order (none for rigid parts)."""
+    if not any(_selected(layout, p) for p in layout.parts):
+        return []  # a rigid-part design: no flexure's links to walk (half a millisecond per build)
+    nodes = _nodes_by_part(layout)
+    candidates = [p for p in layout.parts if is_elastic(layout, p, nodes.get(p.name, ()))]
+    if not candidates:
+        return []
+    regions = material_regions(layout)
+    kinds = {f.name: f.kind for f in layout.flexures}
+    # What every part's condensation shares: its mesh settings and the material (resolved once).
+    settings = FeaSettings(analysis="3d", mesh=part_mesh(layout.design.simulation.part_mesh_refinement))
+    material = layout.design.material.resolve()
+    return [_Condensation(p.name, nodes[p.name],
+                          condensation_content(p.name, nodes[p.name], layout, regions, kinds, settings, material))
+            for p in candidates]
+
+
+def _known(memo: tuple[str, tuple], cache_dir) -> tuple | None:
+    """The condensation of `memo` = (cache folder, content) if this process or the disk cache has it."""
     if memo in _LOADED:
         return _LOADED[memo]
-    key = cache_key(CACHE_KIND, *content)
-    cached = load_entry(cache_dir, CACHE_KIND, key)
-    if cached is not None:
-        return _remember(memo, cached)
+    cached = load_entry(cache_dir, CACHE_KIND, cache_key(CACHE_KIND, *memo[1]))
+    return None if cached is None else _remember(memo, cached)
+
+
+def _condensed(job: _Condensation, layout: Layout, cache_dir,
+               profile: Callable[[], PlateProfile]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    # In memory the content itself is the key (frozen dataclasses and tuples of floats: hashed in
+    # microseconds); on disk its digest.
+    memo = (str(cache_dir), job.content)
+    known = _known(memo, cache_dir)
+    if known is not None:
+        return known
     # Only what is meshed needs the full profile and its checks (`profile()`, built once per layout); a
     # cached entry was checked when it was computed.
-    coupling = {n.name: COUPLING[kinds[n.flexure]] for n in nodes}
-    result = condensed_part_stiffness(profile(), part, attachments, settings, coupling=coupling)
+    kinds = {f.name: f.kind for f in layout.flexures}
+    coupling = {n.name: COUPLING[kinds[n.flexure]] for n in job.nodes}
+    settings = FeaSettings(analysis="3d", mesh=part_mesh(layout.design.simulation.part_mesh_refinement))
+    result = condensed_part_stiffness(profile(), job.part, {n.name: n.point for n in job.nodes}, settings,
+                                      coupling=coupling)
     entry = (result.K, result.mean_motion, result.centre, result.interior_compliance)
-    store_entry(cache_dir, CACHE_KIND, key, entry)
+    store_entry(cache_dir, CACHE_KIND, cache_key(CACHE_KIND, *job.content), entry)
     return _remember(memo, entry)
 
 
@@ -237,22 +279,30 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     The first call for a design meshes and condenses each part (seconds per part); later calls read the
     cache in `cache_dir` (default :func:`cache_folder`).
     """
-    if not any(_selected(layout, p) for p in layout.parts):
-        return {}  # a rigid-part design: no flexure's links to walk (half a millisecond per build)
-    nodes = _nodes_by_part(layout)
-    candidates = [p for p in layout.parts if is_elastic(layout, p, nodes.get(p.name, ()))]
-    if not candidates:
+    jobs = _condensations(layout)
+    if not jobs:
         return {}
-    regions = material_regions(layout)
     cache_dir = cache_folder() if cache_dir is None else cache_dir
-    kinds = {f.name: f.kind for f in layout.flexures}
-    # What every part's condensation shares: its mesh settings and the material (resolved once).
-    settings = FeaSettings(analysis="3d", mesh=part_mesh(layout.design.simulation.part_mesh_refinement))
-    material = layout.design.material.resolve()
-    out = {}
     profile = functools.cache(lambda: plate_profile(layout, check=True))
-    for part in candidates:
-        mine = nodes[part.name]
-        K, A, centre, Ci = _condensed(part.name, mine, layout, regions, cache_dir, kinds, settings, material, profile)
-        out[part.name] = ElasticPart(part.name, mine, K, A, tuple(float(v) for v in centre), Ci)
+    out = {}
+    for job in jobs:
+        K, A, centre, Ci = _condensed(job, layout, cache_dir, profile)
+        out[job.part] = ElasticPart(job.part, job.nodes, K, A, tuple(float(v) for v in centre), Ci)
     return out
+
+
+def condensation_contents(layout: Layout) -> dict[str, tuple]:
+    """The content of each elastic part's condensation cache key (:func:`condensation_content`), by part
+    name: two layouts need the same condensation of a part exactly when these are equal."""
+    return {job.part: job.content for job in _condensations(layout)}
+
+
+def pending_condensations(layout: Layout, cache_dir=None) -> dict[str, tuple]:
+    """The elastic parts of `layout` whose condensation neither this process nor the cache in `cache_dir`
+    (default :func:`cache_folder`) holds: what building its model would mesh and condense first
+    (seconds per part). By part name, the content of each condensation's cache key
+    (:func:`condensation_content`: equal contents are one condensation, whichever layout asks)."""
+    cache_dir = cache_folder() if cache_dir is None else cache_dir
+    return {job.part: job.content for job in _condensations(layout)
+            if (str(cache_dir), job.content) not in _LOADED
+            and not entry_path(cache_dir, CACHE_KIND, cache_key(CACHE_KIND, *job.content)).is_file()}
