@@ -26,10 +26,11 @@ import math
 import operator
 from collections.abc import Callable, Mapping
 
+from stagesim.design.memo import Memo, exact_key
 from stagesim.exceptions import DesignError
 
-__all__ = ["FUNCTIONS", "CONSTANTS", "parse_expression", "expression_names", "evaluate", "resolve_parameters",
-           "resolve_number"]
+__all__ = ["FUNCTIONS", "CONSTANTS", "parse_expression", "expression_names", "referenced_names", "evaluate",
+           "resolve_parameters", "resolve_number"]
 
 #: Functions an expression may call, with their number of arguments (None: two or more).
 FUNCTIONS = {
@@ -80,6 +81,39 @@ def _parse(text: str) -> tuple[ast.expr | None, str | None]:
 def expression_names(tree: ast.expr) -> set[str]:
     """Names an expression refers to (functions excluded)."""
     return set(_names(tree))
+
+
+def referenced_names(value) -> frozenset[str]:
+    """Every name that a string anywhere in `value` refers to, read as an expression.
+
+    `value` is design data: a number, a string, or dicts (their values), lists and tuples of them. A
+    parse of `value` that succeeds reads from its scope only names in this set: it evaluates only strings
+    of `value`, and a string that is not a valid expression fails. The memoised parsers key on the
+    values of these names alone (:mod:`stagesim.design.parse`).
+    """
+    names: set[str] = set()
+    pending = [value]
+    while pending:
+        v = pending.pop()
+        if type(v) is str:
+            names |= _text_names(v)
+        elif isinstance(v, str):  # a subclass of str might hash or compare unlike its text: not cached
+            names |= _text_names.__wrapped__(v)
+        elif isinstance(v, dict):
+            pending.extend(v.values())
+        elif isinstance(v, (list, tuple)):
+            pending.extend(v)
+    return frozenset(names)
+
+
+@functools.lru_cache(maxsize=65536)
+def _text_names(text: str) -> frozenset[str]:
+    """The names expression `text` refers to; none if it is not a valid expression."""
+    try:
+        tree, _ = _parse(text.strip())
+    except Exception:  # ast.parse refuses it (a null byte, too deep): evaluating it fails the same way
+        return frozenset()
+    return frozenset() if tree is None else _names(tree)
 
 
 @functools.lru_cache(maxsize=65536)
@@ -171,9 +205,17 @@ def resolve_number(value, scope: Mapping[str, float], key: str) -> float:
     raise DesignError(key, f"must be a number or an expression (a string), got {value!r}")
 
 
+#: Resolved parameter tables by the exact key of (table, prefix, outer) (:mod:`stagesim.design.memo`).
+_PARAMETERS = Memo(maxsize=512)
+
+
 def resolve_parameters(table: Mapping[str, object], prefix: str = "parameters",
                        outer: Mapping[str, float] | None = None) -> dict[str, float]:
     """Values of a ``[parameters]`` table whose entries may refer to each other and to `outer`.
+
+    Memoised on the exact key of all three arguments (:mod:`stagesim.design.memo`): the variants of a
+    sweep that changes no parameter resolve them once. Each call returns a new dict; errors are raised
+    afresh every time.
 
     Parameters
     ----------
@@ -195,6 +237,11 @@ def resolve_parameters(table: Mapping[str, object], prefix: str = "parameters",
         A name that is not an identifier or shadows a constant or function, an unknown name, a cycle
         (all its members named), or any evaluation error.
     """
+    key = exact_key(table, prefix, outer)
+    return dict(_PARAMETERS.get(key, _resolve_parameters, table, prefix, outer))
+
+
+def _resolve_parameters(table: Mapping[str, object], prefix: str, outer: Mapping[str, float] | None) -> dict[str, float]:
     scope = dict(outer or {})
     pending: dict[str, tuple[object, set[str]]] = {}
     for name, value in table.items():

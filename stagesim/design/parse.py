@@ -6,6 +6,11 @@ naming the dotted key (``flexures.x_pivot.thickness``, ``templates.axis.flexures
 the value and its unit. Checks that need the placed geometry or the model (overlaps, a part not
 connected to the frame, a stack tip off its part, a zero-stiffness mode) are made when the stage is
 built (:mod:`stagesim.layout`, :mod:`stagesim.stage`).
+
+The stage-wide tables, the frame and each placed item are parsed by pure functions of their table, the
+parameter values its expressions refer to and a few design-wide values. Those steps are memoised on an
+exact key of exactly these inputs, successes only (:func:`_placed`, :mod:`stagesim.design.memo`): a design
+sweep re-parses only what its variants change, and gets the results and errors a fresh parse gives.
 """
 
 from __future__ import annotations
@@ -23,10 +28,11 @@ from stagesim.design.components import (
     DRIVE_MODES, FLEXURE_MASS_MODELS, LOOP_FORMULATIONS, PART_INERTIA_MODELS, PART_MESH_REFINEMENT_MAX, PART_MODELS,
     CapacitiveSensor, ChargeAmplifier, DampingSpec, MaterialSpec, PiezoStack, SimulationSpec,
 )
-from stagesim.design.expressions import resolve_parameters
+from stagesim.design.expressions import referenced_names, resolve_parameters
 from stagesim.design.mechanism import (
     FLEXURE_KINDS, FRAME, AxisDecl, FlexureSpec, MechanismSpec, PartSpec, SensorSpec, Shape, StackSpec,
 )
+from stagesim.design.memo import Memo, exact_key
 from stagesim.design.schema import TOP_LEVEL_KEYS, StageDesign
 from stagesim.design.tables import from_table, number, point
 from stagesim.design.templates import Placement, expand
@@ -55,6 +61,8 @@ _STACK_KEYS = ("name", "part", "tip", "direction", "misalignment")
 _SENSOR_KEYS = ("name", "part", "point", "direction", "misalignment")
 _AXIS_KEYS = ("name", "stack", "sensor")
 _SHAPE_KINDS = ("rect", "polygon", "circle")
+#: The stage-wide tables of a design file (:func:`_stage_tables`).
+_STAGE_TABLES = ("material", "piezo", "charge_amplifier", "sensor", "damping", "simulation")
 
 
 # --------------------------------------------------------------------------------------- helpers
@@ -348,6 +356,37 @@ def _validate_piezo(p: PiezoStack, key: str) -> None:
                               f"{weight!r} (-) leaves no linear part (w0 = {w0:.4g} must be > 0): too much hysteresis")
 
 
+def _stage_tables(tables: dict, scope) -> tuple:
+    """The stage-wide tables (`tables`: name -> TOML table, :data:`_STAGE_TABLES`) parsed and checked."""
+    material = from_table(MaterialSpec, tables["material"], "material", scope)
+    material.resolve()
+    piezo = from_table(PiezoStack, tables["piezo"], "piezo", scope)
+    _validate_piezo(piezo, "piezo")
+    amplifier = from_table(ChargeAmplifier, tables["charge_amplifier"], "charge_amplifier", scope)
+    if amplifier.drive not in DRIVE_MODES:
+        raise DesignError("charge_amplifier.drive", f"unknown drive {amplifier.drive!r} (-); known: charge, voltage")
+    sensor = from_table(CapacitiveSensor, tables["sensor"], "sensor", scope)
+    damping = from_table(DampingSpec, tables["damping"], "damping", scope)
+    if damping.loss_factor < 0.0:
+        raise DesignError("damping.loss_factor", f"must be >= 0, got {damping.loss_factor!r} (dimensionless)")
+    simulation = from_table(SimulationSpec, tables["simulation"], "simulation", scope)
+    if simulation.loops not in LOOP_FORMULATIONS:
+        raise DesignError("simulation.loops",
+                          f"unknown loop formulation {simulation.loops!r}; known: spring, weld")
+    if simulation.parts not in PART_MODELS:
+        raise DesignError("simulation.parts", f"unknown part model {simulation.parts!r}; known: elastic, rigid")
+    if simulation.flexure_mass not in FLEXURE_MASS_MODELS:
+        raise DesignError("simulation.flexure_mass", f"unknown flexure mass placement {simulation.flexure_mass!r}; "
+                                                     f"known: {', '.join(FLEXURE_MASS_MODELS)}")
+    if simulation.part_inertia not in PART_INERTIA_MODELS:
+        raise DesignError("simulation.part_inertia", f"unknown part inertia model {simulation.part_inertia!r}; "
+                                                     f"known: {', '.join(PART_INERTIA_MODELS)}")
+    if not 1.0 <= simulation.part_mesh_refinement <= PART_MESH_REFINEMENT_MAX:
+        raise DesignError("simulation.part_mesh_refinement",
+                          f"{simulation.part_mesh_refinement!r} (dimensionless) is not in 1 .. {PART_MESH_REFINEMENT_MAX:g}")
+    return material, piezo, amplifier, sensor, damping, simulation
+
+
 def _unique(items, kind: str) -> None:
     seen = {}
     for item in items:
@@ -367,11 +406,11 @@ def _check_graph(mech: MechanismSpec) -> None:
     if len(platforms) > 1:
         raise DesignError(f"{platforms[1].key}.role", f"a second platform ({platforms[0].name!r} is one): at most one "
                                                       "part has role platform")
-    known = ", ".join(sorted(parts | {FRAME}))
     for f in mech.flexures:
         for side in ("parent", "child"):
             name = getattr(f, side)
             if name != FRAME and name not in parts:
+                known = ", ".join(sorted(parts | {FRAME}))
                 raise DesignError(f"{f.key}.{side}", f"part {name!r} does not exist (parts: {known})")
     for s in mech.stacks:
         if s.part not in parts:
@@ -393,6 +432,159 @@ def _check_graph(mech: MechanismSpec) -> None:
         if a.stack in used:
             raise DesignError(f"{a.key}.stack", f"stack {a.stack!r} already drives axis {used[a.stack]!r}")
         used[a.stack] = a.name
+
+
+# --------------------------------------------------------------------------------------- memoised steps
+
+# Sizes: a sweep adds an entry per variant for each item it changes, and keeps using those it does not
+# (the least recently used goes first); an entry is a kilobyte or two.
+_BY_SCOPE = Memo(maxsize=2048)  # placed items by their table and whole scope
+_BY_NAMES = Memo(maxsize=2048)  # placed items by their table and the values of the names it refers to
+_SEEN = Memo(maxsize=2048)  # the placements parsed so far (their keys but the scope)
+_NAMES = Memo(maxsize=2048)  # the names a table refers to, by the table's exact key
+_STAGE = Memo(maxsize=256)  # the stage-wide tables
+_FROZEN = Memo(maxsize=64)  # the exact keys of the stage-wide dataclasses of a step's context, by identity
+
+
+def _used_scope_key(data, data_key: bytes, scope) -> bytes | None:
+    """Exact key of the values in `scope` of the names that `data`'s strings refer to.
+
+    Those are all the scope a parse of `data` reads (:func:`referenced_names`, memoised here on `data_key`,
+    the exact key of `data`); a name absent from `scope` is absent from the key, so the key also says
+    which of them are defined. A variant that changes one parameter changes only the keys of the tables
+    whose expressions use it.
+    """
+    names = _NAMES.get(data_key, _sorted_names, data)
+    return exact_key(tuple((n, scope[n]) for n in names if n in scope))
+
+
+def _sorted_names(data) -> tuple[str, ...]:
+    return tuple(sorted(referenced_names(data)))  # sorted: the key does not depend on set order
+
+
+def _stage_tables_memo(tables: dict, scope) -> tuple:
+    """:func:`_stage_tables`, memoised on the tables and the values of the names they refer to."""
+    tables_key = exact_key(tables)
+    used = None if tables_key is None else _used_scope_key(tables, tables_key, scope)
+    return _STAGE.get(None if used is None else (tables_key, used), _stage_tables, tables, scope)
+
+
+def _context_key(step, context: tuple) -> bytes | None:
+    """Exact key of a step and the design-wide values it reads besides its placement."""
+    return exact_key(step.__qualname__, *(_frozen_key(v) if isinstance(v, (MaterialSpec, PiezoStack)) else v
+                                          for v in context))
+
+
+def _with_key(value) -> tuple[object, bytes | None]:
+    return value, exact_key(value)
+
+
+def _frozen_key(value) -> bytes | None:
+    """``exact_key(value)`` of a stage-wide dataclass (MaterialSpec, PiezoStack), made once per object.
+
+    The memoised stage-wide tables are the same objects for every variant of a sweep, and pickling a
+    dataclass costs several times as much as a table. Safe by identity: the entry keeps the object alive
+    (no other object takes its id), and a frozen dataclass of numbers, strings and such dataclasses does
+    not change.
+    """
+    obj, key = _FROZEN.get(id(value), _with_key, value)
+    return key if obj is value else exact_key(value)
+
+
+def _use_keys(pl: Placement) -> tuple[bytes | None, bytes | None]:
+    """Exact keys of what a placement shares with the other items of its use: its transform and name map,
+    and its whole scope (the global parameters or its use's)."""
+    t = pl.transform
+    return exact_key(t.angle, t.offset, t.mirror, dict(pl.names)), exact_key(dict(pl.scope))
+
+
+class _Keys:
+    """The exact keys of one parse's shared objects, each made once.
+
+    Placements share tables (a template's, between its uses), and transforms, name maps and scopes (a
+    use's, between its items). They are told apart by identity, which is safe: each entry keeps its
+    objects alive, so no other object takes their ids, and nothing changes them during the parse.
+    """
+
+    def __init__(self):
+        self._tables: dict[int, tuple[object, bytes | None]] = {}
+        self._uses: dict[tuple[int, int, int], tuple[tuple, tuple]] = {}
+
+    def table(self, pl: Placement) -> bytes | None:
+        """``exact_key(pl.table)``."""
+        entry = self._tables.get(id(pl.table))
+        if entry is None:
+            entry = self._tables[id(pl.table)] = (pl.table, exact_key(pl.table))
+        return entry[1]
+
+    def use(self, pl: Placement) -> tuple[bytes | None, bytes | None]:
+        """:func:`_use_keys` of `pl`."""
+        ident = (id(pl.transform), id(pl.names), id(pl.scope))
+        entry = self._uses.get(ident)
+        if entry is None:
+            entry = self._uses[ident] = ((pl.transform, pl.names, pl.scope), _use_keys(pl))
+        return entry[1]
+
+
+def _placed(step, pl: Placement, context: tuple = (), context_key: bytes | None = None, keys: _Keys | None = None):
+    """``step(pl, *context)``, memoised on what it reads (module notes).
+
+    Looked up by the placement's table and whole scope first: a sweep that changes no parameter finds
+    every item it does not change there, for the price of one pickle of its table. On a miss, by the
+    table and the values of the names it refers to only (:func:`_used_scope_key`): a sweep of a
+    parameter re-parses only the items that use it.
+
+    Parameters
+    ----------
+    step : callable
+        A function of the placement's table, key, scope (through its expressions), transform and name
+        map and of `context` alone, returning a frozen dataclass or a tuple of them.
+    pl : Placement
+    context : tuple
+        The design-wide values `step` reads besides the placement.
+    context_key : bytes, optional
+        ``_context_key(step, context)``, if the caller has it.
+    keys : _Keys, optional
+        The keys made so far in this parse.
+    """
+    if context_key is None:
+        context_key = _context_key(step, context)
+    keys = keys if keys is not None else _Keys()
+    table_key = keys.table(pl)
+    use_key, scope_key = keys.use(pl)
+    if table_key is None or context_key is None or use_key is None or scope_key is None:
+        return step(pl, *context)
+    return _BY_SCOPE.get((table_key, pl.key, scope_key, context_key, use_key), _placed_by_names, step, pl, context,
+                         table_key, context_key, use_key)
+
+
+def _placed_by_names(step, pl: Placement, context: tuple, table_key: bytes, context_key: bytes, use_key: bytes):
+    """``step(pl, *context)`` memoised on the exact keys of the placement but its scope and on the values of
+    the names its table refers to (:func:`_used_scope_key`)."""
+    key = (table_key, pl.key, context_key, use_key)
+    if not _SEEN.remember(key):
+        # A placement parsed for the first time (what a sweep changes) is not in _BY_NAMES; it goes there
+        # from its second parse on (a parameter sweep re-parses the unchanged ones).
+        return step(pl, *context)
+    used = _used_scope_key(pl.table, table_key, pl.scope)
+    return _BY_NAMES.get(None if used is None else (*key, used), step, pl, *context)
+
+
+def _placed_items(placements: list[Placement], build: dict, keys: _Keys) -> dict[str, tuple]:
+    """Each kind's placements parsed by its step (`build`: kind -> (step, context)), in the order given."""
+    by_kind: dict[str, list[Placement]] = {kind: [] for kind in build}
+    for pl in placements:
+        if pl.kind in by_kind:
+            by_kind[pl.kind].append(pl)
+    items = {}
+    for kind, (step, context) in build.items():
+        context_key = _context_key(step, context)
+        items[kind] = tuple(_placed(step, pl, context, context_key, keys) for pl in by_kind[kind])
+    return items
+
+
+def _frame_shapes(pl: Placement, plate) -> tuple[Shape, ...]:
+    return _shapes(pl.table.get("shapes", []), "frame.shapes", pl, plate)
 
 
 # --------------------------------------------------------------------------------------- entry points
@@ -433,46 +625,23 @@ def design_from_dict(data: dict, copy_data: bool = True) -> StageDesign:
     notch_model = data.get("notch_model", "closed_3d")
     if not isinstance(notch_model, str) or notch_model not in NOTCH_MODELS:
         raise DesignError("notch_model", f"unknown notch model {notch_model!r}; known: {', '.join(NOTCH_MODELS)}")
-    material = from_table(MaterialSpec, data.get("material", {}), "material", scope)
-    material.resolve()
-    piezo = from_table(PiezoStack, data.get("piezo", {}), "piezo", scope)
-    _validate_piezo(piezo, "piezo")
-    amplifier = from_table(ChargeAmplifier, data.get("charge_amplifier", {}), "charge_amplifier", scope)
-    if amplifier.drive not in DRIVE_MODES:
-        raise DesignError("charge_amplifier.drive", f"unknown drive {amplifier.drive!r} (-); known: charge, voltage")
-    sensor = from_table(CapacitiveSensor, data.get("sensor", {}), "sensor", scope)
-    damping = from_table(DampingSpec, data.get("damping", {}), "damping", scope)
-    if damping.loss_factor < 0.0:
-        raise DesignError("damping.loss_factor", f"must be >= 0, got {damping.loss_factor!r} (dimensionless)")
-    simulation = from_table(SimulationSpec, data.get("simulation", {}), "simulation", scope)
-    if simulation.loops not in LOOP_FORMULATIONS:
-        raise DesignError("simulation.loops",
-                          f"unknown loop formulation {simulation.loops!r}; known: spring, weld")
-    if simulation.parts not in PART_MODELS:
-        raise DesignError("simulation.parts", f"unknown part model {simulation.parts!r}; known: elastic, rigid")
-    if simulation.flexure_mass not in FLEXURE_MASS_MODELS:
-        raise DesignError("simulation.flexure_mass", f"unknown flexure mass placement {simulation.flexure_mass!r}; "
-                                                     f"known: {', '.join(FLEXURE_MASS_MODELS)}")
-    if simulation.part_inertia not in PART_INERTIA_MODELS:
-        raise DesignError("simulation.part_inertia", f"unknown part inertia model {simulation.part_inertia!r}; "
-                                                     f"known: {', '.join(PART_INERTIA_MODELS)}")
-    if not 1.0 <= simulation.part_mesh_refinement <= PART_MESH_REFINEMENT_MAX:
-        raise DesignError("simulation.part_mesh_refinement",
-                          f"{simulation.part_mesh_refinement!r} (dimensionless) is not in 1 .. {PART_MESH_REFINEMENT_MAX:g}")
+    tables = {k: data.get(k, {}) for k in _STAGE_TABLES}
+    material, piezo, amplifier, sensor, damping, simulation = _stage_tables_memo(tables, scope)
 
     plate = (-0.5 * b, 0.5 * b)
     frame = data.get("frame", {})
     _check_keys(frame, ("shapes",), "frame")
-    frame_shapes = _shapes(frame.get("shapes", []), "frame.shapes", Placement("frame", frame, "frame", scope), plate)
+    keys = _Keys()
+    frame_shapes = _placed(_frame_shapes, Placement("frame", frame, "frame", scope), (plate,), keys=keys)
     placements = expand(data, scope)
     build = {
-        "parts": lambda pl: _part(pl, plate, material),
-        "flexures": lambda pl: _flexure(pl, hinge_model, leaf_model),
-        "stacks": lambda pl: _stack(pl, piezo),
-        "sensors": _sensor,
-        "axes": _axis,
+        "parts": (_part, (plate, material)),
+        "flexures": (_flexure, (hinge_model, leaf_model)),
+        "stacks": (_stack, (piezo,)),
+        "sensors": (_sensor, ()),
+        "axes": (_axis, ()),
     }
-    items = {kind: tuple(build[kind](pl) for pl in placements if pl.kind == kind) for kind in build}
+    items = _placed_items(placements, build, keys)
     mechanism = MechanismSpec(items["parts"], items["flexures"], items["stacks"], items["sensors"], items["axes"],
                               frame_shapes)
     _check_graph(mechanism)

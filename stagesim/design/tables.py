@@ -54,6 +54,12 @@ def _hints(cls) -> dict:
     return typing.get_type_hints(cls)
 
 
+@functools.lru_cache(maxsize=256)
+def _fields(cls) -> tuple[dataclasses.Field, ...]:
+    # A class's fields never change once it is defined; dataclasses.fields builds the tuple anew each call.
+    return dataclasses.fields(cls)
+
+
 def unit_of(cls, name: str) -> str:
     """Unit of field `name` of dataclass `cls` ("-" if it has none)."""
     for f in dataclasses.fields(cls):
@@ -122,14 +128,14 @@ def from_table(cls, table, prefix: str, scope: Mapping[str, float], base=None, i
     """
     if not isinstance(table, dict):
         raise DesignError(prefix or "<root>", f"must be a table, got {table!r}")
-    names = {f.name for f in dataclasses.fields(cls)}
+    names = {f.name for f in _fields(cls)}
     for key in table:
         if key not in names and key not in ignore:
             known = ", ".join(sorted(names | set(ignore)))
             raise DesignError(join(prefix, key), f"unknown key (known keys here: {known})")
     hints = _hints(cls)
     values = {}
-    for f in dataclasses.fields(cls):
+    for f in _fields(cls):
         key = join(prefix, f.name)
         tp = hints[f.name]
         inherited = getattr(base, f.name) if base is not None else REQUIRED

@@ -38,10 +38,13 @@ from __future__ import annotations
 
 import functools
 import math
+import types
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 from stagesim.design.expressions import resolve_parameters
+from stagesim.design.memo import Memo, exact_key
 from stagesim.design.tables import number, point
 from stagesim.exceptions import DesignError
 
@@ -92,9 +95,15 @@ class Transform:
 IDENTITY = Transform()
 
 
-@dataclass(frozen=True)
-class Placement:
+#: The name map of a global item: none of its names change.
+_NO_NAMES: Mapping[str, str] = types.MappingProxyType({})
+
+
+class Placement(NamedTuple):
     """One item table to evaluate, with where and how.
+
+    A named tuple rather than a frozen dataclass: every parse makes one per item, and a frozen
+    dataclass's ``__init__`` took a third of :func:`expand`'s time.
 
     Attributes
     ----------
@@ -108,7 +117,7 @@ class Placement:
         Parameter values its expressions see.
     transform : Transform
         Where its geometry goes.
-    names : dict
+    names : mapping
         Local name -> placed name for the names its template defines (empty for global items).
     """
 
@@ -117,7 +126,7 @@ class Placement:
     key: str
     scope: Mapping[str, float]
     transform: Transform = IDENTITY
-    names: Mapping[str, str] = field(default_factory=dict)
+    names: Mapping[str, str] = _NO_NAMES
 
     def rename(self, name: str) -> str:
         """The placed name of a reference."""
@@ -140,11 +149,21 @@ def _check_one_word(text: str, key: str) -> None:
     """Item names (and use prefixes) become the names of the model's bodies, joints and sites, and a
     flexure element lists its sites separated by spaces: no whitespace in them; and design keys address
     items by name between dots (``templates.axis.flexures.pivot.thickness``): no dot either."""
+    # Every parse checks every name again; a str's answer depends on its characters alone (a subclass
+    # of str might not: it is checked afresh).
+    problem = _word_problem(text) if type(text) is str else _word_problem.__wrapped__(text)
+    if problem is not None:
+        raise DesignError(key, problem)
+
+
+@functools.lru_cache(maxsize=4096)
+def _word_problem(text: str) -> str | None:
+    """What makes `text` not one word (:func:`_check_one_word`), None if it is one."""
     if any(c.isspace() for c in text):
-        raise DesignError(key, f"{text!r} contains whitespace; a name is one word (it names the model's bodies, "
-                               "joints and sites)")
+        return f"{text!r} contains whitespace; a name is one word (it names the model's bodies, joints and sites)"
     if "." in text:
-        raise DesignError(key, f"{text!r} contains '.'; design keys address items by name between dots")
+        return f"{text!r} contains '.'; design keys address items by name between dots"
+    return None
 
 
 def _items(container: dict, kind: str, key: str) -> list:
@@ -191,6 +210,7 @@ def expand(data: dict, scope: Mapping[str, float]) -> list[Placement]:
     if not isinstance(uses, list):
         raise DesignError("use", "must be an array of tables ([[use]])")
     seen_uses = set()
+    members: dict[str, list[tuple[str, dict, str]]] = {}  # template name -> _members(template)
     for i, use in enumerate(uses):
         if not isinstance(use, dict):
             raise DesignError(f"use[{i}]", f"must be a table, got {use!r}")
@@ -224,22 +244,40 @@ def expand(data: dict, scope: Mapping[str, float]) -> list[Placement]:
             if k not in defaults:
                 raise DesignError(f"{ukey}.parameters.{k}", f"template {tname!r} has no parameter {k!r} "
                                                             f"(its parameters: {', '.join(defaults) or 'none'})")
-        local = resolve_parameters({**defaults, **overrides}, f"{ukey}.parameters", outer=scope)
-        transform = Transform(
-            angle=number(use.get("rotate", 0.0), f"{ukey}.rotate", "rad", scope),
-            offset=point(use.get("translate", [0.0, 0.0]), f"{ukey}.translate", scope),
-            mirror=_flag(use.get("mirror", False), f"{ukey}.mirror"),
-        )
-        names = {}
-        for kind in ITEM_KINDS:
-            for j, item in enumerate(_items(template, kind, f"templates.{tname}.")):
-                names[_item_name(item, f"templates.{tname}.{kind}[{j}]")] = None
-        names = {n: prefix + n for n in names}
-        for kind in ITEM_KINDS:
-            for item in _items(template, kind, f"templates.{tname}."):
-                local_name = item["name"]
-                out.append(Placement(kind, item, f"templates.{tname}.{kind}.{local_name}@{label}", local,
-                                     transform, names))
+        local, transform = _USE_FRAMES.get(exact_key(use, defaults, ukey, scope), _use_frame, use, defaults,
+                                           overrides, ukey, scope)
+        if tname not in members:  # a template's names are checked at its first use; later uses pass alike
+            members[tname] = _members(template, tname)
+        names = {n: prefix + n for n in dict.fromkeys(name for _, _, name in members[tname])}
+        for kind, item, _ in members[tname]:
+            local_name = item["name"]
+            out.append(Placement(kind, item, f"templates.{tname}.{kind}.{local_name}@{label}", local,
+                                 transform, names))
+    return out
+
+
+#: Each use's scope and transform (:func:`_use_frame`), by the exact key of what they are made of.
+_USE_FRAMES = Memo(maxsize=256)
+
+
+def _use_frame(use: dict, defaults: dict, overrides: dict, ukey: str,
+               scope: Mapping[str, float]) -> tuple[Mapping[str, float], Transform]:
+    """The scope of a use's items (read-only: it is memoised) and their transform."""
+    local = resolve_parameters({**defaults, **overrides}, f"{ukey}.parameters", outer=scope)
+    transform = Transform(
+        angle=number(use.get("rotate", 0.0), f"{ukey}.rotate", "rad", scope),
+        offset=point(use.get("translate", [0.0, 0.0]), f"{ukey}.translate", scope),
+        mirror=_flag(use.get("mirror", False), f"{ukey}.mirror"),
+    )
+    return types.MappingProxyType(local), transform
+
+
+def _members(template: dict, tname: str) -> list[tuple[str, dict, str]]:
+    """(kind, table, name) of each item of a template, in build order, every name checked."""
+    out = []
+    for kind in ITEM_KINDS:
+        for j, item in enumerate(_items(template, kind, f"templates.{tname}.")):
+            out.append((kind, item, _item_name(item, f"templates.{tname}.{kind}[{j}]")))
     return out
 
 
