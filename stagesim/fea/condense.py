@@ -49,7 +49,7 @@ import scipy.sparse as sp
 
 from stagesim.exceptions import InputError
 from stagesim.fea.mesh import mesh_profile
-from stagesim.fea.model import FeaSettings, _forms, elastic_constants, rigid_basis
+from stagesim.fea.model import FeaSettings, _mass_form, elastic_constants, rigid_basis, stiffness_matrix
 from stagesim.fea.profile import PlateProfile
 from stagesim.fea.solver import factorize
 
@@ -126,7 +126,7 @@ def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict
     -------
     CondensedStiffness
     """
-    from skfem import Basis, ElementTetP2, ElementTriP2, ElementVector, asm
+    from skfem import Basis, ElementTetP2, ElementTriP2, asm
 
     regions = [r for r in profile.regions if r.role == "part" and r.owner == part]
     if not regions:
@@ -144,17 +144,17 @@ def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict
     mesh = mesh_profile(sub, settings.mesh_settings, settings.dim)
     dim = mesh.dim
     skm = mesh.skfem_mesh()
-    basis = Basis(skm, ElementVector(ElementTriP2() if dim == 2 else ElementTetP2()), intorder=2)
-    points = basis.doflocs[:, 0::dim]
+    kbasis = Basis(skm, ElementTriP2() if dim == 2 else ElementTetP2(), intorder=2)
+    points = kbasis.doflocs
     in_part = np.isin(mesh.region, np.arange(len(regions)))
     mat = profile.material
     lam, mu = elastic_constants(mat.youngs_modulus, mat.poisson_ratio, settings.analysis)
-    stiffness, mass_form = _forms(lam, mu)
     scale = profile.thickness if dim == 2 else 1.0
-    factor = np.repeat(in_part.astype(float)[:, None] * settings.modulus_factor(part), basis.X.shape[1], 1)
-    K = asm(stiffness, basis, factor=factor) * scale
+    factor = np.repeat(in_part.astype(float)[:, None] * settings.modulus_factor(part), kbasis.X.shape[1], 1)
+    K = stiffness_matrix(kbasis, lam, mu, factor) * scale
+    n_dofs = dim * kbasis.N
 
-    scalar = Basis(skm, ElementTriP2() if dim == 2 else ElementTetP2(), intorder=1).element_dofs
+    scalar = kbasis.element_dofs
     part_nodes = np.unique(scalar[:, in_part])
     n_nodes = points.shape[1]
     owner = np.full(n_nodes, -1)
@@ -191,7 +191,7 @@ def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict
     cols.append(np.arange(n_r, n_r + free_dofs.size))
     vals.append(np.ones(free_dofs.size))
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(basis.N, n_r + free_dofs.size))
+                      shape=(n_dofs, n_r + free_dofs.size))
     Kr = (T.T @ K @ T).tocsc()
     Kyr = Kr[n_r:, :n_r]
     Kyy = Kr[n_r:, n_r:]
@@ -211,7 +211,7 @@ def condensed_part_stiffness(profile: PlateProfile, part: str, attachments: dict
     # The part's mass (M = M_s (x) I_dim), its centre and its rigid motions G about it; M G on the free
     # unknowns is the rigid-body inertia load that is solved for beside the static shapes (C_i).
     sbasis = Basis(skm, ElementTriP2() if dim == 2 else ElementTetP2(), intorder=4)
-    Ms = asm(mass_form, sbasis, rho=np.repeat(in_part.astype(float)[:, None] * mat.density,
+    Ms = asm(_mass_form(), sbasis, rho=np.repeat(in_part.astype(float)[:, None] * mat.density,
                                               sbasis.X.shape[1], 1)) * scale
     ones = np.ones(Ms.shape[0])
     m_total = float(ones @ (Ms @ ones))
