@@ -20,7 +20,7 @@ import numpy as np
 
 from stagesim.annotations import Mechanism
 
-__all__ = ["MOTIONS", "BodyJacobians", "body_jacobians", "kinetic_energies", "body_energy"]
+__all__ = ["MOTIONS", "BodyJacobians", "body_jacobians", "energy_table", "kinetic_energies", "body_energy"]
 
 #: Motion components, in this order everywhere (then ``deformation`` for parts of several bodies).
 MOTIONS = ("tx", "ty", "tz", "rx", "ry", "rz")
@@ -54,60 +54,118 @@ class BodyJacobians:
 
 def body_jacobians(model: mujoco.MjModel, data: mujoco.MjData, mechanism: Mechanism | None = None) -> BodyJacobians:
     """Jacobians of every body with mass at `data`'s kinematics (``mj_kinematics`` and ``mj_comPos`` done)."""
-    ids, parts, jps, jrs, inertia, com = [], [], [], [], [], []
-    for b in range(1, model.nbody):
-        if model.body_mass[b] <= 0.0:
-            continue
-        jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-        mujoco.mj_jacBodyCom(model, data, jp, jr, b)
-        R = data.ximat[b].reshape(3, 3)
-        name = model.body(b).name
-        ids.append(b)
-        parts.append(mechanism.part_of(name) if mechanism is not None else name)
-        jps.append(jp)
-        jrs.append(jr)
-        inertia.append(R @ np.diag(model.body_inertia[b]) @ R.T)
-        com.append(data.xipos[b].copy())
-    return BodyJacobians(ids, parts, np.array(jps), np.array(jrs), np.array(inertia), np.array(com))
+    # `not <= 0` rather than `> 0`: a body of NaN mass is kept, as a per-body test would keep it.
+    ids = [b for b, m in enumerate(model.body_mass.tolist()) if b > 0 and not m <= 0.0]
+    if not ids:
+        return BodyJacobians([], [], np.array([]), np.array([]), np.array([]), np.array([]))
+    nb, nv = len(ids), model.nv
+    translation, rotation = np.zeros((nb, 3, nv)), np.zeros((nb, 3, nv))
+    for i, b in enumerate(ids):
+        mujoco.mj_jacBodyCom(model, data, translation[i], rotation[i], b)
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in ids]
+    parts = [mechanism.part_of(name) for name in names] if mechanism is not None else names
+    selected = np.array(ids)
+    R = data.ximat[selected].reshape(nb, 3, 3)  # body frame -> world
+    principal = np.zeros((nb, 9))
+    principal[:, ::4] = model.body_inertia[selected]  # diag(I) in the body frame
+    # R diag(I) R^T, one 3 x 3 product at a time (a batched matmul makes the same BLAS call per body).
+    inertia = np.matmul(np.matmul(R, principal.reshape(nb, 3, 3)), R.transpose(0, 2, 1))
+    return BodyJacobians(ids, parts, translation, rotation, inertia, data.xipos[selected])
 
 
-def kinetic_energies(model: mujoco.MjModel, jacobians: BodyJacobians, qdots: np.ndarray) -> list[dict]:
-    """Per-part, per-motion kinetic energies ``{(part, motion): J}`` of each column of `qdots` (nv, n)."""
+def _rigid_motion_energies(mass: np.ndarray, com: np.ndarray, inertia: np.ndarray, v: np.ndarray, w: np.ndarray,
+                           own: np.ndarray) -> np.ndarray:
+    """Energies of the rigid motion of one part of several bodies and its deformation, for n motions.
+
+    Parameters
+    ----------
+    mass : (m,) float
+        The bodies' masses [kg].
+    com : (m, 3) float
+        Their centres of mass [m].
+    inertia : (m, 3, 3) float
+        Their inertias about their centres of mass, world axes [kg m^2].
+    v, w : (n, m, 3) float
+        Their centre-of-mass velocities [m/s] and angular velocities [rad/s] in each motion.
+    own : (n, m, 6) float
+        Their own energies per motion component [J].
+
+    Returns
+    -------
+    (n, 7) float
+        1/2 M v_c,k^2 (k = x, y, z), 1/2 I_kk Omega_k^2, then the deformation energy (the bodies' own
+        energies beyond the rigid motion, at least 0) [J].
+
+    Notes
+    -----
+    Every motion gets the same operations in the same order as one motion alone: elementwise across
+    motions, and each reduction over the same contiguous memory layout as one motion's (nm, 3) or (nm, 6)
+    block (numpy sums a contiguous row pairwise, a column in sequence), so the values do not depend on how
+    many motions are passed.
+    """
+    v, w, own = np.ascontiguousarray(v), np.ascontiguousarray(w), np.ascontiguousarray(own)
+    M = mass.sum()
+    c = (mass[:, None] * com).sum(axis=0) / M
+    r = com - c
+    IP = sum(I + mb * (np.dot(rb, rb) * np.eye(3) - np.outer(rb, rb)) for I, mb, rb in zip(inertia, mass, r))
+    vc = (mass[None, :, None] * v).sum(axis=1) / M  # (n, 3)
+    # Angular momentum about the part's centre of mass, then Omega = I_P^-1 L (one 3 x 3 solve per motion).
+    L = sum(np.matmul(I, w[:, b, :, None])[..., 0] + mb * np.cross(rb, v[:, b])
+            for b, (I, mb, rb) in enumerate(zip(inertia, mass, r)))
+    omega = np.linalg.solve(IP, L[:, :, None])[..., 0]
+    rigid = np.concatenate([0.5 * M * vc**2, 0.5 * np.diag(IP) * omega**2], axis=1)  # (n, 6)
+    deformation = own.reshape(len(own), -1).sum(axis=1) - sum(rigid.T)
+    return np.concatenate([rigid, np.where(deformation > 0.0, deformation, 0.0)[:, None]], axis=1)
+
+
+def energy_table(model: mujoco.MjModel, jacobians: BodyJacobians, qdots: np.ndarray) -> tuple[list, np.ndarray]:
+    """:func:`kinetic_energies` as a table: the keys ``(part, motion)`` and one row of energies per motion.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        Gives the bodies' masses.
+    jacobians : BodyJacobians
+        Of `model`'s bodies with mass.
+    qdots : (nv, n) float
+        Joint velocities, one motion per column.
+
+    Returns
+    -------
+    keys : list of (str, str)
+        Part by part, in order of the parts' first bodies: the :data:`MOTIONS`, then ``deformation`` for a
+        part of several bodies.
+    energies : (n, len(keys)) float
+        Kinetic energy of each motion per key [J].
+    """
     v = np.einsum("bin,nk->kbi", jacobians.translation, qdots)  # (n, nb, 3)
     w = np.einsum("bin,nk->kbi", jacobians.rotation, qdots)
     mass = model.body_mass[jacobians.ids]
     I = jacobians.inertia
-    diag = np.einsum("bii->bi", I)
-    own = np.concatenate([0.5 * mass[None, :, None] * v**2, 0.5 * diag[None] * w**2], axis=2)  # (n, nb, 6)
+    own = np.empty(v.shape[:2] + (6,))  # (n, nb, 6): each body's 1/2 m v_k^2, then 1/2 I_kk w_k^2
+    np.multiply(0.5 * mass[None, :, None], v**2, out=own[:, :, :3])
+    np.multiply(0.5 * np.einsum("bii->bi", I)[None], w**2, out=own[:, :, 3:])
     groups: dict[str, list[int]] = {}
     for bi, part in enumerate(jacobians.parts):
         groups.setdefault(part, []).append(bi)
-    out = [dict() for _ in range(qdots.shape[1])]
-    own_values = own.tolist()  # Python floats, (n, nb, 6)
+    if len(groups) == len(jacobians.parts):  # every part one body: the bodies' own energies, in order
+        return [(part, motion) for part in groups for motion in MOTIONS], own.reshape(len(own), -1)
+    keys, columns = [], []
     for part, members in groups.items():
+        keys += [(part, motion) for motion in MOTIONS]
         if len(members) == 1:
-            bi = members[0]
-            keys = [(part, motion) for motion in MOTIONS]
-            for k in range(qdots.shape[1]):
-                out[k].update(zip(keys, own_values[k][bi]))
-            continue
-        m = mass[members]
-        M = m.sum()
-        x = jacobians.com[members]
-        c = (m[:, None] * x).sum(axis=0) / M
-        r = x - c
-        IP = sum(I[b] + mb * (np.dot(rb, rb) * np.eye(3) - np.outer(rb, rb)) for b, mb, rb in zip(members, m, r))
-        IPd = np.diag(IP)
-        for k in range(qdots.shape[1]):
-            vk, wk = v[k, members], w[k, members]
-            vc = (m[:, None] * vk).sum(axis=0) / M
-            L = sum(I[b] @ wb + mb * np.cross(rb, vb) for b, mb, rb, vb, wb in zip(members, m, r, vk, wk))
-            omega = np.linalg.solve(IP, L)
-            rigid = list(0.5 * M * vc**2) + list(0.5 * IPd * omega**2)
-            for motion, value in zip(MOTIONS, rigid):
-                out[k][(part, motion)] = float(value)
-            out[k][(part, "deformation")] = float(max(0.0, own[k, members].sum() - sum(rigid)))
-    return out
+            columns.append(own[:, members[0]])
+        else:
+            keys.append((part, "deformation"))
+            columns.append(_rigid_motion_energies(mass[members], jacobians.com[members], I[members], v[:, members],
+                                                  w[:, members], own[:, members]))
+    return keys, np.concatenate(columns, axis=1)
+
+
+def kinetic_energies(model: mujoco.MjModel, jacobians: BodyJacobians, qdots: np.ndarray) -> list[dict]:
+    """Per-part, per-motion kinetic energies ``{(part, motion): J}`` of each column of `qdots` (nv, n)."""
+    keys, energies = energy_table(model, jacobians, qdots)
+    return [dict(zip(keys, row)) for row in energies.tolist()]
 
 
 def body_energy(model: mujoco.MjModel, data: mujoco.MjData, qdot: np.ndarray, mechanism: Mechanism | None = None) -> dict:

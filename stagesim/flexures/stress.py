@@ -20,6 +20,8 @@ __all__ = [
     "beam_stress_for_deflection",
     "section_max_stress",
     "section_max_stress_batch",
+    "sections_max_stress",
+    "check_sections",
     "notch_stations",
     "beam_stations",
     "notch_max_stress",
@@ -193,24 +195,86 @@ def section_max_stress_batch(loads, x, h, b, kt) -> np.ndarray:
             or kt.shape != (n,):
         raise ValueError(f"expected loads (n, 6, k), x and h (n, s), b and kt (n,), got {loads.shape}, {x.shape}, "
                          f"{h.shape}, {b.shape}, {kt.shape}")
-    if not np.all(b > 0.0):
-        raise ValueError(f"section depth b must be > 0 m, got min {float(np.min(b))!r} m")
-    if not np.all(h > 0.0):
-        raise ValueError(f"section thickness h must be > 0 m everywhere, got min {float(np.min(h))!r} m")
-    if not np.all(kt >= 1.0):
-        raise ValueError(f"stress-concentration factor kt must be >= 1, got min {float(np.min(kt))!r} (dimensionless)")
+    check_sections(b, h, kt)
     return _peak_stress(loads, x, h, b, kt)
+
+
+def check_sections(b: np.ndarray, h: np.ndarray, kt: np.ndarray) -> None:
+    """The checks of :func:`section_max_stress_batch`: ValueError unless every depth `b` [m] and thickness
+    `h` [m] is > 0 and every stress-concentration factor `kt` [-] is >= 1 (arrays of any shape)."""
+    if not (b > 0.0).all():
+        raise ValueError(f"section depth b must be > 0 m, got min {float(np.min(b))!r} m")
+    if not (h > 0.0).all():
+        raise ValueError(f"section thickness h must be > 0 m everywhere, got min {float(np.min(h))!r} m")
+    if not (kt >= 1.0).all():
+        raise ValueError(f"stress-concentration factor kt must be >= 1, got min {float(np.min(kt))!r} (dimensionless)")
+
+
+def sections_max_stress(loads, x, h, b, kt, counts) -> np.ndarray:
+    """:func:`section_max_stress` of n flexures, each with its own number of stations, at once [Pa].
+
+    Parameters
+    ----------
+    loads : (n, 6, k) float
+        Centre loads of each flexure, k load cases as columns [N, N m].
+    x, h : (m,) float
+        Stations from the centre and the thickness there [m], every flexure's one after another.
+    b, kt : (n,) float
+        Depth [m] and stress-concentration factor [-] of each.
+    counts : (n,) int
+        Number of stations of each (>= 1, summing to m).
+
+    Returns
+    -------
+    (n, k) float
+        Equal, element by element, to :func:`section_max_stress` of each flexure: the same operations on
+        each station, then the largest of each flexure's.
+    """
+    loads = np.asarray(loads, dtype=float)
+    x = np.asarray(x, dtype=float)
+    h = np.asarray(h, dtype=float)
+    b = np.asarray(b, dtype=float)
+    kt = np.asarray(kt, dtype=float)
+    counts = np.asarray(counts, dtype=int)
+    n = loads.shape[0]
+    if loads.ndim != 3 or loads.shape[1] != 6 or b.shape != (n,) or kt.shape != (n,) or counts.shape != (n,) \
+            or not (counts >= 1).all() or x.shape != (int(counts.sum()),) or h.shape != x.shape:
+        raise ValueError(f"expected loads (n, 6, k), b, kt and counts >= 1 (n,), x and h (sum(counts),), got "
+                         f"{loads.shape}, {b.shape}, {kt.shape}, {counts.shape}, {x.shape}, {h.shape}")
+    check_sections(b, h, kt)
+    # _peak_stress's elementwise operations station by station, on component x case x station arrays
+    # (contiguous, stations innermost: long inner loops), then the largest over each flexure's stations.
+    components = np.repeat(np.ascontiguousarray(loads.transpose(1, 2, 0)), counts, axis=2)  # (6, k, m)
+    sigma = _stress(components, x, h, np.repeat(b, counts), np.repeat(kt, counts))  # (k, m)
+    return np.maximum.reduceat(sigma, np.cumsum(counts) - counts, axis=1).T
 
 
 def _peak_stress(loads: np.ndarray, x: np.ndarray, h: np.ndarray, b: np.ndarray, kt: np.ndarray) -> np.ndarray:
     # loads (n, 6, k), x and h (n, s), b and kt (n,) -> (n, k): the Notes' sigma(x), maximum over x.
-    fx, fy, fz, _, my, mz = (loads[:, i, :, None] for i in range(6))  # (n, k, 1) each
-    x, h = x[:, None, :], h[:, None, :]  # (n, 1, s)
-    b, kt = b[:, None, None], kt[:, None, None]
-    sigma = np.abs(fx) / (b * h) + kt * (
-        6.0 * np.abs(mz + fy * x) / (b * h**2) + 6.0 * np.abs(my - fz * x) / (h * b**2)
-    )
-    return np.max(sigma, axis=-1)
+    components = [loads[:, i, :, None] for i in range(6)]  # (n, k, 1) each
+    return _stress(components, x[:, None, :], h[:, None, :], b[:, None, None], kt[:, None, None]).max(axis=-1)
+
+
+def _stress(components, x: np.ndarray, h: np.ndarray, b: np.ndarray, kt: np.ndarray) -> np.ndarray:
+    # The Notes' sigma, |F_x| / (b h) + kt (6 |M_z + F_y x| / (b h^2) + 6 |M_y - F_z x| / (h b^2)), each
+    # operation in that order (in place where the operand is a temporary); `components` F_x .. M_z
+    # broadcast against x, h, b, kt to the full shape.
+    fx, fy, fz, _, my, mz = components
+    bending_z = fy * x
+    np.add(mz, bending_z, out=bending_z)
+    np.abs(bending_z, out=bending_z)
+    np.multiply(6.0, bending_z, out=bending_z)
+    np.divide(bending_z, b * h**2, out=bending_z)
+    bending_y = fz * x
+    np.subtract(my, bending_y, out=bending_y)
+    np.abs(bending_y, out=bending_y)
+    np.multiply(6.0, bending_y, out=bending_y)
+    np.divide(bending_y, h * b**2, out=bending_y)
+    np.add(bending_z, bending_y, out=bending_z)
+    np.multiply(kt, bending_z, out=bending_z)
+    sigma = np.abs(fx) / (b * h)
+    np.add(sigma, bending_z, out=sigma)
+    return sigma
 
 
 def notch_max_stress(loads, b: float, R: float, t: float, n: int = 201) -> float:
@@ -250,9 +314,14 @@ def beam_max_stress(loads, b: float, l: float, t: float) -> float:
     return section_max_stress(loads, x, h, b, 1.0)
 
 
+@functools.lru_cache(maxsize=1024)
 def beam_stations(l: float, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Stations (the two roots and the middle) and thickness of a uniform leaf of length `l`, thickness
-    `t`, where :func:`beam_max_stress` evaluates it [m]: (3,) each."""
+    `t`, where :func:`beam_max_stress` evaluates it [m]: (3,) each, read-only (memoised, as
+    :func:`notch_stations`)."""
     _check_positive("beam length l", l)
     _check_positive("beam thickness t", t)
-    return np.array([-0.5 * l, 0.0, 0.5 * l]), np.full(3, t)
+    x, h = np.array([-0.5 * l, 0.0, 0.5 * l]), np.full(3, t)
+    x.flags.writeable = False
+    h.flags.writeable = False
+    return x, h
