@@ -166,6 +166,22 @@ def format_matrix(matrix: np.ndarray) -> str:
     a = np.asarray(matrix, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] % 6:
         raise ValueError(f"expected a (6N, 6N) matrix, got shape {a.shape}")
+    # The texts of matrices written lately, by their exact bytes: a sweep's variants repeat most elements.
+    key = (a.shape[0], a.tobytes())
+    text = _TEXTS.get(key)
+    if text is None:
+        text = _format(a)
+        if len(_TEXTS) >= _FORMATTED_MAX:
+            del _TEXTS[next(iter(_TEXTS))]
+        _TEXTS[key] = text
+    return text
+
+
+#: :func:`format_matrix`'s texts by (n, the matrix's bytes).
+_TEXTS: dict[tuple[int, bytes], str] = {}
+
+
+def _format(a: np.ndarray) -> str:
     if np.count_nonzero(a - np.diag(np.diag(a))) == 0:
         values = np.diag(a)
     else:
@@ -182,7 +198,7 @@ def format_matrix(matrix: np.ndarray) -> str:
 #: every element back from the compiled model (:func:`model_elements`); both notations round-trip
 #: exactly, so the remembered numbers are the parsed ones.
 _FORMATTED: dict[str, np.ndarray] = {}
-_FORMATTED_MAX = 16
+_FORMATTED_MAX = 64
 
 
 def _remember(text: str, values: np.ndarray) -> None:

@@ -268,7 +268,7 @@ def _ends_of(flexures: tuple) -> dict[str, dict[str, np.ndarray]]:
 def _outline_polygon(outline: tuple) -> Polygon:
     # Shapely polygons are immutable: every flexure end of a part, and a sweep's variants, which repeat
     # most parts, share one per outline (building them was a third of a model build with elastic parts).
-    return Polygon(outline)
+    return shapely.polygons(np.array(outline, dtype=float))  # as Polygon(outline), in half the time
 
 
 def _collapsed_to(half: MassProperties, axis, end) -> MassProperties:
@@ -349,9 +349,29 @@ def _loop_elements(loops, flex_by_name: dict, beta: float) -> list[tuple[str, st
     out = []
     for members in groups.values():
         first = members[0]
-        element = lump([f.name for f in members], [_element_spec(f, beta) for f in members])
-        out.append((first.parent, first.child, element))
+        # exact bytes, so that -0.0 and 0.0 (equal as floats) stay apart
+        key = tuple((f.name, np.asarray(f.centre, dtype=float).tobytes(), np.asarray(f.axes, dtype=float).tobytes(),
+                     np.asarray(f.stiffness.as_array(), dtype=float).tobytes()) for f in members)
+        out.append((first.parent, first.child, _lumped(key, float(beta), tuple(members))))
     return out
+
+
+def _lumped(key: tuple, beta: float, members: tuple) -> LumpedFlexure:
+    """:func:`stagesim.elements.lump` of `members`, memoised on what it reads (`key`: each member's name,
+    centre, axes and stiffness; `beta`), read-only: a sweep's variants repeat most loop elements."""
+    element = _LUMPED.get((key, beta))
+    if element is None:
+        element = lump([f.name for f in members], [_element_spec(f, beta) for f in members])
+        element.stiffness.flags.writeable = False
+        element.damping.flags.writeable = False
+        if len(_LUMPED) >= 1024:
+            del _LUMPED[next(iter(_LUMPED))]
+        _LUMPED[(key, beta)] = element
+    return element
+
+
+#: The loop elements built lately (:func:`_lumped`).
+_LUMPED: dict[tuple, LumpedFlexure] = {}
 
 
 def _frame_quat(axes) -> list[float]:

@@ -283,13 +283,15 @@ def torsion_stiffness_saint_venant(G: float, b: float, R: float, t: float, n: in
         edges.append(edge)
         edge *= 2.0
     edges.append(half)
+    # All panels' nodes in one array (row i: panel i): the integrand is elementwise, so each value is
+    # the one a panel-by-panel evaluation gives, and each row is summed on its own, in panel order.
+    lo, hi = np.array(edges[:-1])[:, None], np.array(edges[1:])[:, None]
+    phi = 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)
+    h = notch_thickness_profile(R * np.sin(phi), R, t)
+    integrand = R * np.cos(phi) / (G * rectangle_torsion_constant(b, h))
     total = 0.0
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        phi = 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)
-        x = R * np.sin(phi)
-        h = notch_thickness_profile(x, R, t)
-        integrand = R * np.cos(phi) / (G * rectangle_torsion_constant(b, h))
-        total += 0.5 * (hi - lo) * np.sum(weights * integrand)
+    for half_width, row in zip((0.5 * (hi - lo)).ravel().tolist(), weights * integrand):
+        total += half_width * np.sum(row)
     return float(1.0 / (2.0 * total))
 
 
