@@ -25,7 +25,7 @@ Prints one JSON object:
 * ``elastic``: the same lumped timings, ratios and check for the design with elastic parts and 3-D
   leaves (``simulation.parts = "elastic"``, ``leaf_model = "timoshenko_3d"``: the reference plate of
   docs/model.md §8), against the same FEA runs (the FEA does not depend on either setting). Its
-  condensations are read from the cache (made first if missing: a minute per part); with rigid parts
+  condensations are read from the cache (made first if missing: seconds per part); with rigid parts
   the default stage is about 15 % off in plane, so the goal "1000x at <= 3 %" is judged here
   (``goal_met_2d``: against the faster of the two 2-D runs, the smaller ratio).
 
