@@ -88,14 +88,10 @@ def _stage(args):
     if args.parts == "design":
         stage = load_stage(path)
     else:
-        import dataclasses
-
-        from stagesim.design import load_design
+        from stagesim.design import load_design, with_part_model
         from stagesim.stage import build_stage
 
-        design = load_design(path)
-        stage = build_stage(dataclasses.replace(design, simulation=dataclasses.replace(design.simulation,
-                                                                                       parts=args.parts)))
+        stage = build_stage(with_part_model(load_design(path), args.parts))
     ndof = stage.linear.reduced_mass.shape[0]
     if args.n > ndof:
         raise InputError("-n", f"{args.n} modes requested; the model has {ndof} independent DOF (1 .. {ndof})")

@@ -59,11 +59,12 @@ def _common(p) -> None:
                    help="local worker processes (default: every core; 1 = this process)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the evaluations on this Dask distributed scheduler, e.g. tcp://host:8786")
-    p.add_argument("--rigid-parts", action="store_true",
-                   help="every part rigid (simulation.parts = \"rigid\", no part's own elastic): a screening "
-                        "run, milliseconds per variant where a variant that changes a flexure joined to an "
-                        "elastic part condenses that part again (seconds); rigid parts are about 16 %% stiff "
-                        "in plane on the reference plate (docs/design-sweeps.md)")
+    p.add_argument("--parts", choices=("design", "elastic", "rigid"), default="design",
+                   help="parts of the lumped model: as the design file says (default), or all elastic or all "
+                        "rigid. rigid: a screening run, milliseconds per variant where a variant that changes "
+                        "a flexure joined to an elastic part condenses that part again (about a second); "
+                        "rigid parts are about 16 %% stiff in plane on the reference plate "
+                        "(docs/design-sweeps.md)")
     p.add_argument("--json", action="store_true", help="print one JSON object (no progress bar)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
@@ -80,13 +81,12 @@ def _check_common(args) -> None:
 
 
 def _load(args):
-    """The design file's design, and the one the run evaluates (every part rigid with --rigid-parts)."""
+    """The design file's design, and the one the run evaluates (its parts as ``--parts`` says)."""
     from stagesim.cli import default_design_path
-    from stagesim.design import load_design
-    from stagesim.explore.evaluate import with_rigid_parts
+    from stagesim.design import load_design, with_part_model
 
     design = load_design(Path(args.design) if args.design else default_design_path())
-    return design, (with_rigid_parts(design) if args.rigid_parts else design)
+    return design, (design if args.parts == "design" else with_part_model(design, args.parts))
 
 
 def _show_progress(args) -> bool:
@@ -185,7 +185,7 @@ def _cmd_sweep(args) -> int:
             parts = ", ".join(f"{name} ({n})" for name, n in plan.by_part.items())
             print(f"stagesim: {plan.variants} of {total} variants change elastic parts that are not cached: "
                   f"{plan.to_compute} condensations to compute, a 3-D FEA of one part each (seconds; "
-                  f"parts: {parts}); --rigid-parts screens the grid in milliseconds per variant "
+                  f"parts: {parts}); --parts rigid screens the grid in milliseconds per variant "
                   "(docs/design-sweeps.md)", file=sys.stderr)
         if bar is not None:
             bar(done, all_, counts)
@@ -214,7 +214,7 @@ def _cmd_sweep(args) -> int:
             "design": args.design, "variables": [
                 {"name": v.name, "keys": list(v.keys), "values": list(v.values), "unit": key_unit(v.keys[0])}
                 for v in variables],
-            "total": total, "rigid_parts": bool(args.rigid_parts), "condensations_to_compute": plan.to_compute,
+            "total": total, "parts": args.parts, "condensations_to_compute": plan.to_compute,
             "condensations_by_part": plan.by_part,
             "counts": result.counts, "resumed": result.resumed, "interrupted": result.interrupted,
             "elapsed_s": result.elapsed_s, "csv": args.csv, "plots": plots, "units": units,
@@ -266,7 +266,7 @@ def _cmd_optimize(args) -> int:
     changed = changed_elastic_parts(base, free)
     if changed and not args.json:
         print(f"stagesim: the free dimensions change elastic parts ({', '.join(changed)}): almost every "
-              "candidate condenses them again, a 3-D FEA of one part each (seconds); --rigid-parts "
+              "candidate condenses them again, a 3-D FEA of one part each (about a second); --parts rigid "
               "searches in milliseconds per candidate (docs/design-sweeps.md)", file=sys.stderr)
     status = StatusLine(objective) if _show_progress(args) else None
     try:
@@ -284,16 +284,16 @@ def _cmd_optimize(args) -> int:
             status.close()
     goal = f"{'maximize' if args.maximize else 'minimize'} {objective}"
     if result.design is not None:
-        # With --rigid-parts the optimum's dimensions go into the file's own design (its part model kept):
-        # the search was a screening; the header says so.
-        written = result.design if not args.rigid_parts else apply_values(
+        # With --parts the optimum's dimensions go into the file's own design (its part model kept): the
+        # search was made with another; the header says so.
+        written = result.design if args.parts == "design" else apply_values(
             original, {key: result.values[v.name] for v in free for key in v.keys})
         header = (f"Written by: stagesim design optimize ({goal}"
                   + "".join(f", {c}" for c in constraints) + ")\n"
                   + f"base design: {args.design or 'models/yong2009.toml'}\n"
                   + "free: " + ", ".join(f"{v.name} in [{v.lower!r}, {v.upper!r}]" for v in free) + "\n"
-                  + ("searched with rigid parts (--rigid-parts); the design keeps its own part model: "
-                     "check it with stagesim statics and modes\n" if args.rigid_parts else "")
+                  + (f"searched with {args.parts} parts (--parts {args.parts}); the design keeps its own part "
+                     "model: check it with stagesim statics and modes\n" if args.parts != "design" else "")
                   + ("all constraints met" if result.feasible else "NO FEASIBLE DESIGN FOUND: least violation"))
         try:
             output.write_text(design_to_toml(written, header=header))
@@ -314,7 +314,7 @@ def _cmd_optimize(args) -> int:
                              "value": _jsonable(result.row.get(c.column)),
                              "satisfied": c.satisfied(result.row.get(c.column))} for c in constraints],
             "evaluations": result.evaluations, "elapsed_s": result.elapsed_s, "history": args.history,
-            "rigid_parts": bool(args.rigid_parts), "elastic_parts_changed": list(changed),
+            "parts": args.parts, "elastic_parts_changed": list(changed),
             "row": {k: _jsonable(v) for k, v in result.row.items()},
         }))
         return 0

@@ -10,10 +10,10 @@ import json
 import pytest
 
 from stagesim.cli import main
-from stagesim.design import load_design, loads_design
+from stagesim.design import load_design, loads_design, with_part_model
 from stagesim.elastic import condensation_contents, pending_condensations, selects_elastic
+from stagesim.exceptions import DesignError
 from stagesim.explore.condensations import changed_elastic_parts, condensation_plan
-from stagesim.explore.evaluate import with_rigid_parts
 from stagesim.explore.keys import apply_values, parse_free, parse_vary
 from stagesim.layout import build_layout
 
@@ -68,8 +68,8 @@ def test_rigid_designs_plan_nothing(tmp_path):
     assert changed_elastic_parts(mixed, [parse_free(f"{PIVOT}=0.9e-3:1.3e-3", mixed)]) == ()
 
 
-def test_with_rigid_parts_makes_every_part_and_every_variant_rigid(reference, tmp_path):
-    rigid = with_rigid_parts(reference)
+def test_a_rigid_part_model_makes_every_part_and_every_variant_rigid(reference, tmp_path):
+    rigid = with_part_model(reference, "rigid")
     assert rigid.simulation.parts == "rigid"
     assert not selects_elastic(rigid)
     assert pending_condensations(build_layout(rigid), tmp_path) == {}
@@ -80,34 +80,46 @@ def test_with_rigid_parts_makes_every_part_and_every_variant_rigid(reference, tm
     assert rigid.mechanism.flexures == reference.mechanism.flexures
 
 
-def test_with_rigid_parts_overrides_a_parts_own_elastic_key():
+def test_the_part_model_overrides_a_parts_own_elastic_key():
     text = MIXED_TOML.read_text()
     assert text.count('name = "platform"') == 1
     design = loads_design(text.replace('name = "platform"', 'name = "platform"\nelastic = true', 1))
     assert selects_elastic(design)
-    assert not selects_elastic(with_rigid_parts(design))
+    assert not selects_elastic(with_part_model(design, "rigid"))
+    # ... and the other way: every part elastic where it can be (a part's own elastic = false removed).
+    rigid_own = loads_design(text.replace('name = "platform"', 'name = "platform"\nelastic = false', 1)
+                             .replace('parts = "rigid"', 'parts = "elastic"', 1))
+    assert not next(p for p in rigid_own.mechanism.parts if p.name == "platform").elastic
+    elastic = with_part_model(rigid_own, "elastic")
+    assert elastic.simulation.parts == "elastic"
+    assert next(p for p in elastic.mechanism.parts if p.name == "platform").elastic is None
 
 
-def test_sweep_with_rigid_parts_reports_it(capsys):
-    code = main(["design", "sweep", str(DEFAULT_TOML), "--rigid-parts", "--vary", f"{PIVOT}=1.0e-3,1.1e-3",
+def test_an_unknown_part_model_is_refused():
+    with pytest.raises(DesignError, match="simulation.parts"):
+        with_part_model(load_design(MIXED_TOML), "soft")
+
+
+def test_a_sweep_with_rigid_parts_reports_it(capsys):
+    code = main(["design", "sweep", str(DEFAULT_TOML), "--parts", "rigid", "--vary", f"{PIVOT}=1.0e-3,1.1e-3",
                  "--workers", "1", "--modes", "3", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
-    assert out["rigid_parts"] is True
+    assert out["parts"] == "rigid"
     assert out["condensations_to_compute"] == 0
     assert out["counts"]["ok"] == 2
 
 
-def test_optimize_with_rigid_parts_writes_the_optimum_into_the_files_own_design(tmp_path, capsys):
+def test_an_optimisation_with_rigid_parts_writes_the_optimum_into_the_files_own_design(tmp_path, capsys):
     # The search is a screening: the written design keeps the file's part model (elastic) and takes the
     # optimum's dimension.
     output = tmp_path / "best.toml"
-    code = main(["design", "optimize", str(DEFAULT_TOML), "--rigid-parts", "--free", f"{PIVOT}=0.9e-3:1.3e-3",
+    code = main(["design", "optimize", str(DEFAULT_TOML), "--parts", "rigid", "--free", f"{PIVOT}=0.9e-3:1.3e-3",
                  "--maximize", "first_mode_hz", "--maxiter", "1", "--popsize", "2", "--no-polish",
                  "--workers", "1", "--modes", "3", "-o", str(output), "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
-    assert out["rigid_parts"] is True
+    assert out["parts"] == "rigid"
     written = load_design(output)
     assert written.simulation.parts == "elastic"
     assert "searched with rigid parts" in output.read_text()

@@ -18,11 +18,14 @@ from stagesim.design.mechanism import (
 )
 from stagesim.design.parse import design_from_dict, load_design, loads_design
 from stagesim.design.schema import StageDesign
-from stagesim.design.write import design_to_dict, design_to_toml, lookup_key, numeric_keys, replace_key
+from stagesim.design.write import (
+    design_to_dict, design_to_toml, lookup_key, numeric_keys, replace_key, with_part_model,
+)
 
 __all__ = [
     "DRIVE_MODES", "LOOP_FORMULATIONS", "CapacitiveSensor", "ChargeAmplifier", "DampingSpec", "MaterialSpec",
     "PiezoHysteresis", "PiezoStack", "SimulationSpec", "quantity", "FLEXURE_KINDS", "FRAME", "PART_ROLES", "AxisDecl",
     "FlexureSpec", "MechanismSpec", "PartSpec", "SensorSpec", "Shape", "StackSpec", "design_from_dict", "load_design",
     "loads_design", "StageDesign", "design_to_dict", "design_to_toml", "lookup_key", "numeric_keys", "replace_key",
+    "with_part_model",
 ]

@@ -21,11 +21,13 @@ import copy
 
 import tomli_w
 
+from stagesim.design.components import PART_MODELS
 from stagesim.design.parse import design_from_dict
 from stagesim.design.schema import StageDesign
 from stagesim.exceptions import DesignError
 
-__all__ = ["design_to_dict", "design_to_toml", "replace_key", "set_value", "with_value", "lookup_key", "numeric_keys"]
+__all__ = ["design_to_dict", "design_to_toml", "replace_key", "set_value", "with_value", "with_part_model", "lookup_key",
+           "numeric_keys"]
 
 
 def design_to_dict(design: StageDesign) -> dict:
@@ -140,6 +142,38 @@ def _assign(node, last: str, key: str, value) -> None:
 def replace_key(design: StageDesign, key: str, value) -> StageDesign:
     """Copy of `design` with the value at dotted `key` set to `value`, parsed and checked again."""
     return design_from_dict(with_value(design.source, key, value), copy_data=False)
+
+
+def with_part_model(design: StageDesign, parts: str) -> StageDesign:
+    """Copy of `design` with every part `parts` (``"elastic"`` or ``"rigid"``): ``simulation.parts`` set and
+    each part's own ``elastic`` key removed, parsed and checked again.
+
+    The source changes with it, so a variant of the copy (:func:`replace_key`, a design sweep) keeps the
+    part model. A part that cannot be elastic (fewer than two flexures, an explicit mass, a stack on it)
+    stays rigid under ``"elastic"`` (:func:`stagesim.elastic.is_elastic`).
+    """
+    if parts not in PART_MODELS:
+        raise DesignError("simulation.parts", f"unknown part model {parts!r}; known: {', '.join(PART_MODELS)}")
+    data = copy.deepcopy(design.source)
+    simulation = data.get("simulation", {})
+    if not isinstance(simulation, dict):
+        raise DesignError("simulation", f"must be a table, got {simulation!r}")
+    data["simulation"] = {**simulation, "parts": parts}
+    for key, value in data.items():
+        if key not in ("parameters", "simulation"):  # a parameter may be named "elastic"
+            _drop_part_elastic(value)
+    return design_from_dict(data, copy_data=False)
+
+
+def _drop_part_elastic(table) -> None:
+    """Remove every ``elastic`` key below `table` (only a part's table has one, parse._PART_KEYS)."""
+    if isinstance(table, dict):
+        table.pop("elastic", None)
+        for value in table.values():
+            _drop_part_elastic(value)
+    elif isinstance(table, list):
+        for value in table:
+            _drop_part_elastic(value)
 
 
 def numeric_keys(design: StageDesign) -> dict[str, object]:

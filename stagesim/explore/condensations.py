@@ -4,7 +4,7 @@ A variant that changes a flexure joined to an elastic part, or the part itself, 
 condensation again (a 3-D FEA of the part, seconds; docs/model.md section 8), where every other variant
 is evaluated in milliseconds. These functions find that out before the run, from the variants' layouts
 (milliseconds each) and the condensation cache, so that the command line can say what the run will
-cost and offer the rigid-part screening model (:func:`stagesim.explore.evaluate.with_rigid_parts`).
+cost and offer the rigid-part screening model (``--parts rigid``, :func:`stagesim.design.with_part_model`).
 """
 
 from __future__ import annotations

@@ -10,11 +10,10 @@ same bodies, joints and inertias, so the same numbers, in a third of the time.
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Sequence
 
-from stagesim.design import StageDesign, design_from_dict
+from stagesim.design import StageDesign
 from stagesim.exceptions import InputError
 from stagesim.layout import build_layout
 from stagesim.linear import linear_system
@@ -27,7 +26,7 @@ from stagesim.explore.keys import apply_values
 
 __all__ = [
     "METRIC_UNITS", "AXIS_METRIC_UNITS", "metric_columns", "numeric_columns", "build_stage_fast", "design_axes",
-    "evaluate_design", "evaluate_values", "with_rigid_parts", "DEFAULT_N_MODES", "STATUS_OK", "STATUS_INVALID", "STATUS_FAILED",
+    "evaluate_design", "evaluate_values", "DEFAULT_N_MODES", "STATUS_OK", "STATUS_INVALID", "STATUS_FAILED",
 ]
 
 #: Modes computed per variant (as ``stagesim modes``): enough to contain both lever twisting modes of the
@@ -99,37 +98,6 @@ def build_stage_fast(design: StageDesign) -> Stage:
     layout = build_layout(design)
     model, info, spec = build_model(layout, visual=False, choose_step=False)
     return Stage(model=model, linear=linear_system(model), design=design, layout=layout, info=info, spec=spec)
-
-
-def with_rigid_parts(design: StageDesign) -> StageDesign:
-    """The design with every part rigid: ``simulation.parts = "rigid"`` and no part's own ``elastic``.
-
-    A screening model for sweeps: a variant that changes a flexure joined to an elastic part condenses
-    that part again (a 3-D FEA, seconds; docs/model.md section 8), a rigid-part variant takes
-    milliseconds, at the rigid parts' error (on the reference plate about 16 % stiff in plane against
-    the 2-D FEA, docs/fea.md). The design's source changes with it, so that its variants
-    (:func:`stagesim.explore.keys.apply_values`, which re-parses the source) stay rigid.
-    """
-    data = copy.deepcopy(design.source)
-    simulation = data.get("simulation", {})
-    if not isinstance(simulation, dict):
-        raise InputError("simulation", f"must be a table, got {simulation!r}")
-    data["simulation"] = {**simulation, "parts": "rigid"}
-    for key, value in data.items():
-        if key not in ("parameters", "simulation"):  # a parameter may be named "elastic"
-            _drop_part_elastic(value)
-    return design_from_dict(data, copy_data=False)
-
-
-def _drop_part_elastic(table) -> None:
-    """Remove every ``elastic`` key below `table` (only a part's table has one: design/parse.py)."""
-    if isinstance(table, dict):
-        table.pop("elastic", None)
-        for value in table.values():
-            _drop_part_elastic(value)
-    elif isinstance(table, list):
-        for value in table:
-            _drop_part_elastic(value)
 
 
 def _db(ratio: float) -> float:
