@@ -59,6 +59,12 @@ def baseline_rate(folder: str, key: str, variants: int) -> float:
     import subprocess
 
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    if "PYPARDISO_MKL_RT" not in env:
+        # Under -S the subprocess's sys.prefix is the base interpreter's, where pypardiso finds no MKL:
+        # a baseline that condenses or runs a 3-D FEA would fall back to SuperLU and time another solver.
+        found = sorted(Path(sys.prefix).glob("lib/libmkl_rt.so*"))
+        if found:
+            env["PYPARDISO_MKL_RT"] = str(found[0])
     import sysconfig
 
     out = subprocess.run([sys.executable, "-S", "-c", _BASELINE, str(Path(folder).resolve()), key, str(variants),
