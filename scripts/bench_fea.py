@@ -50,17 +50,16 @@ ROOT = Path(__file__).resolve().parents[1]
 N_MODES = 10
 
 
-#: The in-process memos of stagesim that are plain dicts (module, name), emptied with the functools ones:
-#: the design parser's (stagesim.design.memo), the parsed annotations, the condensed parts read from disk,
-#: the plugin matrix texts and the loop elements. (Not the flexure plugin's registry slot: a cost of
-#: the process, not of a design.)
-DICT_MEMOS = (("stagesim.modes", "_MECHANISMS"), ("stagesim.elastic", "_LOADED"), ("stagesim.elements", "_TEXTS"),
-              ("stagesim.elements", "_FORMATTED"), ("stagesim.elements", "_PARSED"), ("stagesim.mjcf", "_LUMPED"))
+#: The in-process memos of stagesim that are plain dicts (module, name), emptied with the functools ones
+#: and the stagesim.design.memo.Memo ones (the parser's, the plugin matrix texts, the loop elements): the
+#: parsed annotations, the condensed parts read from disk, the matrices formatted lately. (Not the
+#: flexure plugin's registry slot: a cost of the process, not of a design.)
+DICT_MEMOS = (("stagesim.modes", "_MECHANISMS"), ("stagesim.elastic", "_LOADED"), ("stagesim.elements", "_FORMATTED"))
 
 
 def clear_memos() -> int:
-    """Empty every memo of the stagesim modules loaded (the number emptied): the functools ones, the
-    design parser's and :data:`DICT_MEMOS`."""
+    """Empty every memo of the stagesim modules loaded (the number emptied): the functools ones, every
+    stagesim.design.memo.Memo and :data:`DICT_MEMOS`."""
     from stagesim.design.memo import clear_memos as clear_design_memos
 
     n = 0
@@ -72,8 +71,9 @@ def clear_memos() -> int:
                     n += 1
     clear_design_memos()
     for module, attribute in DICT_MEMOS:
-        getattr(sys.modules[module], attribute).clear()
-        n += 1
+        if module in sys.modules:
+            getattr(sys.modules[module], attribute).clear()
+            n += 1
     return n
 
 

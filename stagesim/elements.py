@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from stagesim.design.memo import Memo
 from stagesim.exceptions import ModelError
 from stagesim.plugins import FLEXURE_PLUGIN_NAME
 from stagesim.smallmotion import skew
@@ -167,18 +168,7 @@ def format_matrix(matrix: np.ndarray) -> str:
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] % 6:
         raise ValueError(f"expected a (6N, 6N) matrix, got shape {a.shape}")
     # The texts of matrices written lately, by their exact bytes: a sweep's variants repeat most elements.
-    key = (a.shape[0], a.tobytes())
-    text = _TEXTS.get(key)
-    if text is None:
-        text = _format(a)
-        if len(_TEXTS) >= _FORMATTED_MAX:
-            del _TEXTS[next(iter(_TEXTS))]
-        _TEXTS[key] = text
-    return text
-
-
-#: :func:`format_matrix`'s texts by (n, the matrix's bytes).
-_TEXTS: dict[tuple[int, bytes], str] = {}
+    return _TEXTS.get((a.shape[0], a.tobytes()), _format, a)
 
 
 def _format(a: np.ndarray) -> str:
@@ -199,6 +189,10 @@ def _format(a: np.ndarray) -> str:
 #: exactly, so the remembered numbers are the parsed ones.
 _FORMATTED: dict[str, np.ndarray] = {}
 _FORMATTED_MAX = 64
+#: :func:`format_matrix`'s texts by (n, the matrix's bytes), and the matrices :func:`parse_matrix` built,
+#: by (text, n): the lately used ones.
+_TEXTS = Memo(_FORMATTED_MAX)
+_PARSED = Memo(_FORMATTED_MAX)
 
 
 def _remember(text: str, values: np.ndarray) -> None:
@@ -215,17 +209,11 @@ def parse_matrix(text: str, n: int = 6) -> np.ndarray:
     Returns a new array each call (a caller may change it); the matrices of texts read lately are
     memoised (every evaluation of a design reads its elements back from the compiled model).
     """
-    matrix = _PARSED.get((text, n))
-    if matrix is None:
-        matrix = _matrix_of(_values_of(text), n)
-        if len(_PARSED) >= _FORMATTED_MAX:
-            del _PARSED[next(iter(_PARSED))]
-        _PARSED[(text, n)] = matrix
-    return matrix.copy()
+    return _PARSED.get((text, n), _matrix_of_text, text, n).copy()
 
 
-#: The matrices :func:`parse_matrix` built lately, by (text, n).
-_PARSED: dict[tuple[str, int], np.ndarray] = {}
+def _matrix_of_text(text: str, n: int) -> np.ndarray:
+    return _matrix_of(_values_of(text), n)
 
 
 def _values_of(text: str) -> np.ndarray:

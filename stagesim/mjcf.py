@@ -41,6 +41,7 @@ from shapely.geometry import Polygon
 from stagesim import plugins
 from stagesim.annotations import MECHANISM_TEXT, AxisInfo, Mechanism, mechanism_json
 from stagesim.condensed import MechanismStiffness, mechanism_stiffness
+from stagesim.design.memo import Memo
 from stagesim.elastic import elastic_parts
 from stagesim.elements import ElementSpec, LumpedFlexure, format_matrix, lump
 from stagesim.exceptions import AnalysisError, DesignError, ModelError
@@ -359,19 +360,18 @@ def _loop_elements(loops, flex_by_name: dict, beta: float) -> list[tuple[str, st
 def _lumped(key: tuple, beta: float, members: tuple) -> LumpedFlexure:
     """:func:`stagesim.elements.lump` of `members`, memoised on what it reads (`key`: each member's name,
     centre, axes and stiffness; `beta`), read-only: a sweep's variants repeat most loop elements."""
-    element = _LUMPED.get((key, beta))
-    if element is None:
-        element = lump([f.name for f in members], [_element_spec(f, beta) for f in members])
-        element.stiffness.flags.writeable = False
-        element.damping.flags.writeable = False
-        if len(_LUMPED) >= 1024:
-            del _LUMPED[next(iter(_LUMPED))]
-        _LUMPED[(key, beta)] = element
+    return _LUMPED.get((key, beta), _lump_read_only, beta, members)
+
+
+def _lump_read_only(beta: float, members: tuple) -> LumpedFlexure:
+    element = lump([f.name for f in members], [_element_spec(f, beta) for f in members])
+    element.stiffness.flags.writeable = False
+    element.damping.flags.writeable = False
     return element
 
 
 #: The loop elements built lately (:func:`_lumped`).
-_LUMPED: dict[tuple, LumpedFlexure] = {}
+_LUMPED = Memo(1024)
 
 
 def _frame_quat(axes) -> list[float]:
