@@ -33,7 +33,11 @@ points, the stiffness a continuum FEA of the part itself gives:
    (:func:`stagesim.fea.condense.condensed_part_stiffness`; :mod:`stagesim.condensed`).
 
 The condensation is cached on disk by a hash of the part's profile, its flexures, material and mesh
-settings (:func:`cache_folder`).
+settings (:func:`cache_folder`). A part **congruent** to an earlier part of the layout (the same regions,
+attachments and settings moved by a rotation or mirror of the plane, :mod:`stagesim.congruence`: the
+second axis of an XY stage, a stage's repeated limbs) is not meshed: it takes that part's condensation,
+moved. Which parts are moved copies is decided from the layout alone (never from what the cache holds),
+so a design gives the same model whatever was condensed before.
 
 References: R. J. Guyan, AIAA J. 3(2) (1965) 380, doi:10.2514/3.2874; the condensed-flexible-body
 ("reduced-order flexible solid") idea of Simscape Multibody and SPACAR's flexible beams.
@@ -48,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stagesim.congruence import RigidMove, moved_condensation, rigid_move, signature
 from stagesim.fea.cache import cache_key, cache_root, entry_path, load_entry, store_entry
 from stagesim.fea.condense import condensed_part_stiffness
 from stagesim.fea.mesh import MeshSettings
@@ -273,20 +278,54 @@ def _remember(memo: tuple[str, tuple], entry: tuple) -> tuple:
     return entry
 
 
+@functools.lru_cache(maxsize=4096)
+def _move_between(content_a: tuple, content_b: tuple) -> RigidMove | None:
+    # Memoised: a sweep's variants repeat most parts, so most pairs.
+    return rigid_move(content_a, content_b)
+
+
+@functools.lru_cache(maxsize=256)
+def _congruence_plan(contents: tuple) -> tuple:
+    """For each condensation of a layout (`contents`: their contents in layout order): None if the part
+    is condensed itself, else (i, move): the i-th part's condensation moved, i the first earlier part
+    that is condensed itself and congruent to it (module notes)."""
+    plan: list = []
+    condensed: dict[tuple, list[int]] = {}  # signature -> the parts condensed themselves that have it
+    for content in contents:
+        same = condensed.setdefault(signature(content), [])
+        found = next(((i, move) for i in same for move in (_move_between(contents[i], content),)
+                      if move is not None), None)
+        if found is None:
+            same.append(len(plan))
+        plan.append(found)
+    return tuple(plan)
+
+
+def _plan(jobs: list[_Condensation]) -> tuple:
+    return _congruence_plan(tuple(job.content for job in jobs))
+
+
 def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     """The elastic parts of a layout (module notes), by name; empty when the design's parts are rigid.
 
-    The first call for a design meshes and condenses each part (seconds per part); later calls read the
-    cache in `cache_dir` (default :func:`cache_folder`).
+    The first call for a design meshes and condenses each part that is not a moved copy of an earlier
+    one (seconds per part); later calls read the cache in `cache_dir` (default :func:`cache_folder`).
     """
     jobs = _condensations(layout)
     if not jobs:
         return {}
     cache_dir = cache_folder() if cache_dir is None else cache_dir
     profile = functools.cache(lambda: plate_profile(layout, check=True))
-    out = {}
-    for job in jobs:
-        K, A, centre, Ci = _condensed(job, layout, cache_dir, profile)
+    out, entries = {}, []
+    for job, moved in zip(jobs, _plan(jobs)):
+        if moved is None:
+            entry = _condensed(job, layout, cache_dir, profile)
+        else:
+            entry = moved_condensation(entries[moved[0]], moved[1])
+            for array in entry:
+                array.flags.writeable = False  # as a condensation read from the cache
+        entries.append(entry)
+        K, A, centre, Ci = entry
         out[job.part] = ElasticPart(job.part, job.nodes, K, A, tuple(float(v) for v in centre), Ci)
     return out
 
@@ -300,9 +339,11 @@ def condensation_contents(layout: Layout) -> dict[str, tuple]:
 def pending_condensations(layout: Layout, cache_dir=None) -> dict[str, tuple]:
     """The elastic parts of `layout` whose condensation neither this process nor the cache in `cache_dir`
     (default :func:`cache_folder`) holds: what building its model would mesh and condense first
-    (seconds per part). By part name, the content of each condensation's cache key
-    (:func:`condensation_content`: equal contents are one condensation, whichever layout asks)."""
+    (seconds per part); a part congruent to an earlier one is not among them (it is moved, module
+    notes). By part name, the content of each condensation's cache key (:func:`condensation_content`:
+    equal contents are one condensation, whichever layout asks)."""
     cache_dir = cache_folder() if cache_dir is None else cache_dir
-    return {job.part: job.content for job in _condensations(layout)
-            if (str(cache_dir), job.content) not in _LOADED
+    jobs = _condensations(layout)
+    return {job.part: job.content for job, moved in zip(jobs, _plan(jobs))
+            if moved is None and (str(cache_dir), job.content) not in _LOADED
             and not entry_path(cache_dir, CACHE_KIND, cache_key(CACHE_KIND, *job.content)).is_file()}

@@ -38,12 +38,18 @@ def test_the_pivots_change_only_the_levers_condensations(reference):
     assert sorted(p for p in base if base[p] != variant[p]) == ["x_lever", "y_lever"]
 
 
+#: The parts of the reference stage condensed themselves: the y axis is the x axis turned by 90 degrees,
+#: so its four parts are moved copies of the x parts (stagesim.congruence).
+CONDENSED = {"platform", "x_drive_bar", "x_lever", "x_link", "x_guide_bar"}
+
+
 def test_a_plan_counts_each_distinct_condensation_once(reference, tmp_path):
-    # Two pivot values, an empty cache: the seven parts the pivot does not touch are one condensation
-    # each for both variants, the two levers one per value.
+    # Two pivot values, an empty cache: the parts the pivot does not touch are one condensation each for
+    # both variants, the x lever one per value; the y parts are moved copies of the x parts (both axes
+    # take the template's pivot), so they are never condensed.
     plan = condensation_plan(reference, [parse_vary(f"{PIVOT}=1.0e-3,1.1e-3", reference)], tmp_path)
-    assert plan.by_part == {**dict.fromkeys(NINE - {"x_lever", "y_lever"}, 1), "x_lever": 2, "y_lever": 2}
-    assert plan.to_compute == 11
+    assert plan.by_part == {**dict.fromkeys(CONDENSED - {"x_lever"}, 1), "x_lever": 2}
+    assert plan.to_compute == 6
     assert plan.variants == 2
     assert not any(tmp_path.iterdir())  # planning computes nothing
 
@@ -54,6 +60,7 @@ def test_an_invalid_variant_is_left_out_of_the_plan(reference, tmp_path):
     plan = condensation_plan(reference, [parse_vary(f"{PIVOT}=0.02,1.1e-3", reference)], tmp_path)
     assert plan.variants == 1
     assert plan.by_part["x_lever"] == 1
+    assert "y_lever" not in plan.by_part
 
 
 def test_an_optimisation_is_told_which_parts_its_free_dimensions_change(reference):
