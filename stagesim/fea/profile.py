@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from shapely.geometry import LineString, Polygon
 from shapely.ops import unary_union
 
@@ -314,12 +315,22 @@ class PlateProfile:
 
     def shape(self, sag: float = ARC_SAG):
         """Shapely union of all regions [m] (a Polygon for a valid profile)."""
-        polys = [r.polygon(sag).buffer(CONNECT_TOLERANCE, join_style="mitre") for r in self.regions]
-        return unary_union(polys).buffer(-CONNECT_TOLERANCE, join_style="mitre")
+        return _joined(_grown(self.regions, sag))
 
     def area(self, sag: float = ARC_SAG) -> float:
         """Area of the profile (union of the regions) [m^2]."""
         return float(unary_union([r.polygon(sag) for r in self.regions]).area)
+
+
+def _grown(regions, sag: float) -> list:
+    """Each region's polygon grown by :data:`CONNECT_TOLERANCE` (mitred): regions that closer count as
+    joined."""
+    return [r.polygon(sag).buffer(CONNECT_TOLERANCE, join_style="mitre") for r in regions]
+
+
+def _joined(grown: list):
+    """The union of grown region polygons, shrunk back by :data:`CONNECT_TOLERANCE`."""
+    return unary_union(grown).buffer(-CONNECT_TOLERANCE, join_style="mitre")
 
 
 # --------------------------------------------------------------------------------------- building
@@ -499,7 +510,8 @@ def check_profile(profile: PlateProfile) -> None:
         if len(r.outline) < 3 or not poly.is_valid or poly.area <= 0.0:
             raise DesignError(r.key, f"region {r.name!r} is not a simple polygon of positive area "
                                      f"(area {poly.area:.4g} m^2, {len(r.outline)} vertices)")
-    shape = profile.shape(CHECK_SAG)
+    grown = _grown(profile.regions, CHECK_SAG)
+    shape = _joined(grown)
     if shape.geom_type != "Polygon":
         pieces = sorted(shape.geoms, key=lambda g: -g.area)
         lonely = [r.name for r in profile.regions if not r.polygon(CHECK_SAG).intersects(pieces[0].buffer(CONNECT_TOLERANCE))]
@@ -508,11 +520,16 @@ def check_profile(profile: PlateProfile) -> None:
             f"the plate is not one connected body: {len(pieces)} pieces (largest {pieces[0].area:.4g} m^2); "
             f"not joined to it: {', '.join(lonely[:6])}{' ...' if len(lonely) > 6 else ''}",
         )
-    for region in profile.regions:
+    # A notch's end lines lie on the boundary of its own polygon: only the regions whose grown boxes meet
+    # its grown box can back them (the union of the others is the same there).
+    boxes = shapely.bounds(grown)
+    for k, region in enumerate(profile.regions):
         if region.notch is None:
             continue
-        others = unary_union([r.polygon(CHECK_SAG).buffer(CONNECT_TOLERANCE, join_style="mitre")
-                              for r in profile.regions if r is not region])
+        lo_x, lo_y, hi_x, hi_y = boxes[k]
+        near = (boxes[:, 0] <= hi_x) & (boxes[:, 2] >= lo_x) & (boxes[:, 1] <= hi_y) & (boxes[:, 3] >= lo_y)
+        near[k] = False
+        others = unary_union([grown[i] for i in np.flatnonzero(near)])
         for start, end in region.notch.end_segments():
             line = LineString([start, end])
             missing = line.length - line.intersection(others).length
