@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -79,7 +79,7 @@ from stagesim.statics import StaticsResult, compute_statics
 
 __all__ = [
     "REFERENCES", "MAC_MIN", "CLUSTER_REL", "IN_PLANE_MIN", "BAND_HZ", "PartMotions", "BoundMatch", "ModeRow", "AxisRow",
-    "CheckResult", "lumped_part_motions", "fea_part_motions", "weighted_mac", "mode_mac", "subspace_mac", "clusters", "pair_modes", "compare",
+    "CheckResult", "CheckShapes", "lumped_part_motions", "fea_part_motions", "weighted_mac", "mode_mac", "subspace_mac", "clusters", "pair_modes", "compare",
     "run_check", "reference_analyses", "check_figure",
 ]
 
@@ -419,6 +419,34 @@ class AxisRow:
 
 
 @dataclass(frozen=True)
+class CheckShapes:
+    """The mode shapes a check compared, as part motions (for a recording: :func:`stagesim.recording.log_check`).
+
+    Attributes
+    ----------
+    lumped : ModalResult
+        The lumped modes (their generalised shapes).
+    parts : PartMotions
+        The lumped modes as part motions, the parts, their centres and the MAC's metric.
+    fea_motions : dict of str -> (n_fea_modes, n_parts, 6) float
+        By analysis, each FEA mode's rigid motion of `parts` about their lumped centres
+        (:func:`fea_part_motions`) [m, rad per unit].
+    analysis : str
+        The analysis whose mode each row names (``fea_label``, and its :class:`BoundMatch`): ``3d`` for
+        the 3-D reference, ``plane_stress`` for the 2-D one (whose frequency is the bounds' mean).
+    """
+
+    lumped: ModalResult
+    parts: PartMotions
+    fea_motions: dict
+    analysis: str
+
+    def fea_index(self, row: "ModeRow") -> int | None:
+        """The FEA mode paired with `row` in :attr:`analysis` (None: unmatched there)."""
+        return next((b.fea_index for b in row.bounds if b.analysis == self.analysis), None)
+
+
+@dataclass(frozen=True)
 class CheckResult:
     """The lumped model against the FEA reference (module docstring).
 
@@ -444,6 +472,8 @@ class CheckResult:
     lumped_wall_s : float
         Lumped modes and statics [s].
     notes : tuple of str
+    shapes : CheckShapes or None
+        The compared shapes (not in :meth:`to_json`).
     """
 
     reference: str
@@ -458,6 +488,7 @@ class CheckResult:
     fea: dict
     lumped_wall_s: float = math.nan
     notes: tuple = ()
+    shapes: CheckShapes | None = field(default=None, repr=False, compare=False)
 
     def rows(self, plane: str | None = None) -> tuple:
         return tuple(r for r in self.modes if plane is None or r.plane == plane)
@@ -641,7 +672,8 @@ def compare(stage: Stage, modes: ModalResult, statics: StaticsResult, fea: dict,
         max_in_plane_error_rel=worst("in-plane"),
         max_out_of_plane_error_rel=worst("out-of-plane") if reference == "3d" else None,
         unmatched=tuple(r.index for r in out_rows if not r.matched), part_modulus_factor=float(factor),
-        fea={a: _fea_summary(fea[a]) for a in analyses}, notes=tuple(notes))
+        fea={a: _fea_summary(fea[a]) for a in analyses}, notes=tuple(notes),
+        shapes=CheckShapes(modes, pm, motions, ref_analysis))
 
 
 def run_check(stage: Stage, reference: str = "2d", *, n_modes: int = 12, part_modulus_factor: float = 1.0,

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from stagesim.cli_fea import add_fea_options, mesh_overrides
+from stagesim.cli_record import add_recording_args, recording_context_of, recording_session
 
 __all__ = ["register", "add_check_parser", "cmd_check", "PLOT_SUFFIXES"]
 
@@ -51,6 +52,7 @@ def add_check_parser(sub) -> None:
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="write the figure (frequencies lumped vs FEA with the bounds, errors): .png, .svg, .pdf")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    add_recording_args(p)
     p.set_defaults(func=cmd_check)
 
 
@@ -178,16 +180,22 @@ def print_table(result, design: str = "", out=None) -> None:
 
 
 def cmd_check(args) -> int:
-    """Run the check and print its table or JSON (and write the figure)."""
+    """Run the check and print its table or JSON (and write the figure and the recording)."""
     from stagesim.check import check_figure, run_check
     from stagesim.cli_fea import default_cache_dir
 
     mesh = _check_args(args)
     path, stage = _stage(args)
     cache = None if args.no_cache else (args.cache_dir or default_cache_dir())
-    result = run_check(stage, args.reference, n_modes=args.n, part_modulus_factor=args.rigid_parts, mesh=mesh,
-                       solver=args.solver, bounds=args.bounds, band_hz=args.band_hz, cache_dir=cache,
-                       progress=_progress(args))
+    # The recording opens first, so that a bad --rrd or --connect fails before the FEA runs.
+    with recording_session(args, "check", recording_context_of(stage, path, args.argv)) as rec:
+        result = run_check(stage, args.reference, n_modes=args.n, part_modulus_factor=args.rigid_parts,
+                           mesh=mesh, solver=args.solver, bounds=args.bounds, band_hz=args.band_hz,
+                           cache_dir=cache, progress=_progress(args))
+        if rec is not None:
+            from stagesim.recording import log_check
+
+            log_check(rec, stage, result)
     if args.plot:
         from stagesim.plots import save_figure
 

@@ -314,6 +314,7 @@ def _cli(argv, capsys=None):
     add_check_parser(sub)
     try:
         args = parser.parse_args(["check", *argv])
+        args.argv = ["check", *argv]  # as stagesim.cli.main sets it (the recording's command line)
         return args.func(args)
     except SystemExit as err:  # argparse: bad choice or type
         return err.code
@@ -350,6 +351,109 @@ def test_cli_table_and_progress(cache, capsys):
     assert any(line.split()[:3] == ["0", "platform", "y"] for line in lines)
     assert any(line.startswith("max |error| in plane") for line in lines)
     assert any(line.startswith("x k_s [N/um]") for line in lines)
+
+
+# ------------------------------------------------------------------------------------- recording
+
+def _displacement(path, root, body, verts, timeline, frame):
+    """The displacement of `verts` (rest world [m]) of `body` under `root` at `frame` of `timeline`, in
+    the view (exaggerated) [m]."""
+    from rrd_read import vec_column
+    from stagesim.recording.scene import quat_rotate
+
+    t, _ = vec_column(path, f"{root}/{body}", "Transform3D:translation", timeline)
+    q, _ = vec_column(path, f"{root}/{body}", "Transform3D:quaternion", timeline)
+    quat = q[frame, [3, 0, 1, 2]].astype(float)
+    return quat_rotate(np.broadcast_to(quat, (len(verts), 4)), verts) + t[frame] - verts
+
+
+@pytest.fixture(scope="module")
+def check_rrd(tmp_path_factory, stage, same):
+    """The same-material check recorded (stagesim check --rrd), 24 frames per period."""
+    rr = pytest.importorskip("rerun")
+    from stagesim import recording as srec
+
+    path = tmp_path_factory.mktemp("check-rec") / "check.rrd"
+    rr.set_strict_mode(True)  # a bad Rerun call raises instead of dropping data
+    try:
+        context = srec.recording_context(stage, MIXED_TOML, argv=["check", "--rrd", str(path)])
+        with srec.open_recording("check", context, rrd=path) as rec:
+            srec.log_check(rec, stage, same, frames=24)
+    finally:
+        rr.set_strict_mode(False)
+    return path
+
+
+def test_a_check_recording_animates_each_lumped_mode_beside_its_fea_mode(check_rrd, stage, same):
+    """Every compared row has its timeline with both copies moving; at a quarter period the platform of
+    each in-plane platform mode moves in the direction the check reports for its model (lumped and FEA:
+    e.g. 49.3 and 49.8 deg for the first mode on this mesh), and the two copies the same way round (the
+    FEA shape's sign follows the lumped one's)."""
+    from rrd_read import entities, static_text
+    from stagesim import recording as srec
+
+    table = static_text(check_rrd, "/check/table")
+    assert {"/world/stage/platform", "/world/fea/platform", "/world/labels", "/check/current"} <= entities(check_rrd)
+    geo = srec.stage_geometry(stage.model)
+    verts = geo.body_vertices("platform")
+    for row in same.modes:
+        name = srec.check_timeline(row)
+        assert name in table
+        for root in ("/world/stage", "/world/fea"):
+            np.testing.assert_allclose(_displacement(check_rrd, root, "platform", verts, name, 0), 0.0, atol=1e-9)
+        if row.label not in ("platform x", "platform y"):
+            continue
+        # The directions the check reports are those of the translation at the part's centre of mass.
+        centre = same.shapes.parts.centres[same.shapes.parts.parts.index("platform")][None, :]
+        lumped = _displacement(check_rrd, "/world/stage", "platform", centre, name, 6)[0]
+        fea = _displacement(check_rrd, "/world/fea", "platform", centre, name, 6)[0]
+        for d, want in ((lumped, row.lumped_platform_direction_deg), (fea, row.fea_platform_direction_deg)):
+            got = np.degrees(np.arctan2(d[1], d[0]))
+            assert abs((got - want + 90.0) % 180.0 - 90.0) < 1.0, (row.label, got, want)
+        assert lumped[:2] @ fea[:2] > 0.99 * np.linalg.norm(lumped[:2]) * np.linalg.norm(fea[:2])
+        # Both copies at the same scale: the largest vertex displacement is 15 um in either (x500 in the
+        # view), and a platform mode moves the platform by most of it.
+        for root in ("/world/stage", "/world/fea"):
+            reach = np.linalg.norm(_displacement(check_rrd, root, "platform", verts, name, 6), axis=1).max()
+            assert 0.5 * 500 * 15e-6 < reach <= 500 * 15e-6 * 1.001, (root, reach)
+
+
+def test_the_fea_copy_follows_the_lumped_sign(tmp_path, stage, same):
+    """Mode shapes have no sign: with every FEA shape negated the recording is the same."""
+    rr = pytest.importorskip("rerun")
+    from stagesim import recording as srec
+
+    shapes = same.shapes
+    flipped = dataclasses.replace(same, shapes=dataclasses.replace(
+        shapes, fea_motions={a: -m for a, m in shapes.fea_motions.items()}))
+    verts = srec.stage_geometry(stage.model).body_vertices("platform")
+    moved = []
+    for result, name in ((same, "a.rrd"), (flipped, "b.rrd")):
+        path = tmp_path / name
+        rr.set_strict_mode(True)
+        try:
+            context = srec.recording_context(stage, MIXED_TOML, argv=["check"])
+            with srec.open_recording("check", context, rrd=path) as rec:
+                srec.log_check(rec, stage, result, frames=8)
+        finally:
+            rr.set_strict_mode(False)
+        moved.append(_displacement(path, "/world/fea", "platform", verts, srec.check_timeline(result.modes[0]), 2))
+    np.testing.assert_allclose(moved[0], moved[1], atol=1e-12)
+    assert np.abs(moved[0]).max() > 1e-3
+
+
+def test_cli_check_records_and_refuses_a_bad_rrd_before_the_fea(cache, tmp_path, capsys):
+    path = tmp_path / "check.rrd"
+    assert _cli([str(MIXED_TOML), *COARSE_ARGS, "--cache-dir", str(cache), "--json", "--rrd", str(path)]) == 0
+    assert json.loads(capsys.readouterr().out)["modes"]
+    from rrd_read import static_text
+
+    assert "Check against the FEA" in static_text(path, "/check/table")
+    empty = tmp_path / "no-fea-yet"
+    empty.mkdir()
+    rc = _cli([str(MIXED_TOML), *COARSE_ARGS, "--cache-dir", str(empty), "--rrd", str(tmp_path)])
+    assert rc == 2 and "--rrd" in capsys.readouterr().err
+    assert not any(empty.iterdir())  # refused before any FEA ran
 
 
 @pytest.mark.parametrize("argv, key", [

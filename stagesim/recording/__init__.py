@@ -7,8 +7,8 @@ By what they record:
 * :mod:`~stagesim.recording.context`: the command line, design, MJCF and versions every recording carries;
 * :mod:`~stagesim.recording.stream`: :func:`open_recording` and :class:`Recording` (sinks, checks, close);
 * :mod:`~stagesim.recording.scene`: the stage in 3-D (meshes, joints, exaggerated poses);
-* :mod:`~stagesim.recording.scan_log`, :mod:`~stagesim.recording.frf_log`, :mod:`~stagesim.recording.mode_log`:
-  scans, frequency responses, mode shapes;
+* :mod:`~stagesim.recording.scan_log`, :mod:`~stagesim.recording.frf_log`, :mod:`~stagesim.recording.mode_log`,
+  :mod:`~stagesim.recording.check_log`: scans, frequency responses, mode shapes, the check against the FEA;
 * :mod:`~stagesim.recording.blueprint`: the default layout; :mod:`~stagesim.recording.viewer`: the headless
   viewer; :mod:`~stagesim.recording.entities`: timelines, entity-path parts, colours.
 
@@ -16,7 +16,7 @@ Everything public is importable from this package as before (``from stagesim.rec
 
 A recording is opened with :func:`open_recording` (a file, a spawned viewer, a running viewer, any
 combination; never a viewer unless asked), filled with :func:`log_scan`, :func:`log_sweep` /
-:func:`log_frf` and :func:`log_modes`, and closed with :meth:`Recording.close` (or ``with``), which
+:func:`log_frf`, :func:`log_modes` and :func:`log_check`, and closed with :meth:`Recording.close` (or ``with``), which
 writes the default blueprint laid out from what was logged. Every recording carries its context
 (design file, generated MJCF, command line, versions) as text documents.
 
@@ -32,9 +32,13 @@ Entity paths (docs/recordings.md has the full table):
   ``/metrics/<timeline>`` the scan's metrics as JSON text;
 * ``/frf/{mag_db,phase_deg,coherence}/<kind>/<channel>``: FRFs on the ``frequency_millihertz`` and
   ``log10_frequency_x1000`` timelines; ``/frf/summary/<kind>`` the summary as text;
-* ``/modes/table`` (text) and ``/modes/current``, one timeline ``mode NN: F Hz label`` per mode.
+* ``/modes/table`` (text) and ``/modes/current``, one timeline ``mode NN: F Hz label`` per mode;
+* ``/world/fea/<body>`` the FEA copy of the stage beside it (``/world/fea_rest/<body>`` its rest
+  outlines, ``/world/labels`` the two copies' names), ``/check/table`` and ``/check/current``, one timeline
+  ``check NN: label, lumped F Hz, FEA F Hz`` per compared mode.
 """
 
+from stagesim.recording.check_log import check_timeline as check_timeline, log_check as log_check
 from stagesim.recording.context import RecordingContext as RecordingContext, recording_context as recording_context
 from stagesim.recording.entities import (
     FREQUENCY_TIMELINE as FREQUENCY_TIMELINE, LOG_FREQUENCY_TIMELINE as LOG_FREQUENCY_TIMELINE,
@@ -62,5 +66,5 @@ __all__ = [
     "RecordingContext", "recording_context", "Recording", "open_recording", "ScanLog", "log_scan",
     "log_sweep", "log_frf", "log_modes", "body_poses", "pose_indices", "mode_timeline", "rerun_executable",
     "display_available", "stage_geometry", "StageGeometry", "exaggerated_transforms", "open_in_headless_viewer",
-    "scan_log_from_result",
+    "scan_log_from_result", "log_check", "check_timeline",
 ]

@@ -83,11 +83,15 @@ def _text_title(path: str) -> str:
         return f"FRF summary ({last})"
     if path.startswith("/metrics/"):
         return "scan metrics" if last == SIM_TIME else f"metrics ({last})"
+    if path.startswith("/check/"):
+        return {"current": "check: this mode", "table": "check"}.get(last, last)
     return {"current": "mode", "table": "modes"}.get(last, last)
 
 
 def _text_order(rec) -> list[str]:
-    """Results first (scan metrics, FRF summaries, the current mode, the mode table), then the context."""
+    """Results first (scan metrics, FRF summaries, the current mode, the mode table, the check's), then the
+    context."""
     rank = [lambda p: p.startswith("/metrics/"), lambda p: p.startswith("/frf/summary/"),
-            lambda p: p == "/modes/current", lambda p: p == "/modes/table", lambda p: True]
+            lambda p: p == "/modes/current", lambda p: p == "/modes/table", lambda p: p == "/check/current",
+            lambda p: p == "/check/table", lambda p: True]
     return sorted(rec._texts, key=lambda p: next(k for k, test in enumerate(rank) if test(p)))

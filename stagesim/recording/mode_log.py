@@ -10,7 +10,7 @@ from stagesim.recording.entities import rerun_module
 from stagesim.recording.scene import StageGeometry, body_poses, ensure_geometry, quat_mul, quat_rotate, send_poses
 from stagesim.recording.stream import Recording
 
-__all__ = ["log_modes", "mode_timeline"]
+__all__ = ["log_modes", "mode_timeline", "mode_frames"]
 
 
 def mode_timeline(mode) -> str:
@@ -47,12 +47,7 @@ def log_modes(recording: Recording, stage, modes, frames: int = 48, amplitude_m:
     phase = 2.0 * np.pi * np.arange(frames) / frames
     rows = ["| # | frequency [Hz] | label | timeline |", "|---|---|---|---|"]
     for mode in mode_list:
-        shape = np.asarray(mode.shape, dtype=float)
-        eps = 1e-9 / max(float(np.max(np.abs(shape))), 1e-300)
-        reach = _max_vertex_displacement(model, geo, model.qpos0 + eps * shape) / eps
-        a = amplitude_m / reach if reach > 0 else 0.0
-        qpos = model.qpos0 + a * np.sin(phase)[:, None] * shape[None, :]
-        xpos, xquat = body_poses(model, qpos)
+        xpos, xquat = mode_frames(model, geo, mode.shape, phase, amplitude_m)
         name = mode_timeline(mode)
         index = rr.TimeColumn(name, sequence=np.arange(frames))
         send_poses(recording, geo, index, xpos, xquat)
@@ -66,6 +61,17 @@ def log_modes(recording: Recording, stage, modes, frames: int = 48, amplitude_m:
     recording._text("/modes/table", "# Modes\n\nSelect a mode's timeline to animate it.\n\n" + "\n".join(rows) + "\n")
     if "/modes/current" not in recording._texts:
         recording._texts.append("/modes/current")
+
+
+def mode_frames(model, geo: StageGeometry, shape, phase: np.ndarray, amplitude_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Body poses of a lumped mode over `phase` [rad]: ``qpos = qpos0 + a sin(phase) shape``, a such that
+    the largest displacement of any mesh vertex is `amplitude_m` [m]; (xpos, xquat) as
+    :func:`stagesim.recording.scene.body_poses`."""
+    shape = np.asarray(shape, dtype=float)
+    eps = 1e-9 / max(float(np.max(np.abs(shape))), 1e-300)
+    reach = _max_vertex_displacement(model, geo, model.qpos0 + eps * shape) / eps
+    a = amplitude_m / reach if reach > 0 else 0.0
+    return body_poses(model, model.qpos0 + a * np.sin(phase)[:, None] * shape[None, :])
 
 
 def _max_vertex_displacement(model, geo: StageGeometry, qpos: np.ndarray) -> float:

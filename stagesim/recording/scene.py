@@ -16,7 +16,7 @@ from stagesim.recording.entities import JOINT_COLOUR, REST_COLOUR, rerun_module
 from stagesim.recording.stream import Recording
 
 __all__ = ["POSE_RATE_HZ", "StageGeometry", "stage_geometry", "exaggerated_transforms", "body_poses", "pose_indices",
-           "ensure_geometry", "send_poses", "platform_part", "quat_mul", "quat_rotate"]
+           "ensure_geometry", "log_bodies", "send_poses", "platform_part", "quat_mul", "quat_rotate", "STAGE_ROOT"]
 
 #: Rate of the 3-D poses of a scan [Hz]: 100 us apart, about 4 frames per period of the 2.7 kHz modes.
 #: Signals are never decimated.
@@ -224,33 +224,47 @@ def ensure_geometry(rec: Recording, model: mujoco.MjModel) -> StageGeometry:
         return rec._geometry
     rr = rerun_module()
     geo = stage_geometry(model)
+    rec.stream.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, strict=True)
+    log_bodies(rec, geo, STAGE_ROOT, "/world/rest")
+    rec._geometry = geo
+    return geo
+
+
+#: Entity path of the stage's bodies in the 3-D view.
+STAGE_ROOT = "/world/stage"
+
+
+def log_bodies(rec: Recording, geo: StageGeometry, root: str, rest_root: str) -> None:
+    """Log every body's meshes and joint points under ``<root>/<body>`` and the moving bodies' rest
+    outlines under ``<rest_root>/<body>`` (static)."""
+    rr = rerun_module()
     st = rec.stream
-    st.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, strict=True)
     for b in geo.bodies:
-        base = f"/world/stage/{b.name}"
+        base = f"{root}/{b.name}"
         for name, verts, normals, rgba in b.meshes:
             st.log(f"{base}/{name}", rr.Mesh3D(vertex_positions=verts.astype(np.float32),
                                                vertex_normals=normals.astype(np.float32),
                                                albedo_factor=rgba), static=True, strict=True)
         if not b.fixed and len(b.edges):
-            st.log(f"/world/rest/{b.name}", rr.LineStrips3D(b.edges.astype(np.float32), radii=rr.Radius.ui_points(0.75),
+            st.log(f"{rest_root}/{b.name}", rr.LineStrips3D(b.edges.astype(np.float32), radii=rr.Radius.ui_points(0.75),
                                                             colors=REST_COLOUR), static=True, strict=True)
         if b.joints:
             st.log(f"{base}/joints", rr.Points3D([p for _, p in b.joints], labels=[n for n, _ in b.joints],
                                                  radii=4e-4, colors=JOINT_COLOUR, show_labels=False),
                    static=True, strict=True)
-    rec._geometry = geo
-    return geo
 
 
-def send_poses(rec: Recording, geo: StageGeometry, index, xpos: np.ndarray, xquat: np.ndarray) -> None:
+def send_poses(rec: Recording, geo: StageGeometry, index, xpos: np.ndarray, xquat: np.ndarray,
+               root: str = STAGE_ROOT) -> None:
+    """The moving bodies' poses (xpos (n, nbody, 3) [m], xquat (n, nbody, 4) w, x, y, z) on the
+    timeline `index`, as transforms of ``<root>/<body>`` exaggerated by the recording's factor."""
     rr = rerun_module()
     for b in geo.bodies:
         if b.fixed:
             continue
         t, q = exaggerated_transforms(xpos[:, b.index], xquat[:, b.index], geo.rest_xpos[b.index],
                                       geo.rest_xquat[b.index], rec.exaggeration)
-        rec.stream.send_columns(f"/world/stage/{b.name}", indexes=[index],
+        rec.stream.send_columns(f"{root}/{b.name}", indexes=[index],
                                 columns=rr.Transform3D.columns(translation=t, quaternion=q), strict=True)
 
 

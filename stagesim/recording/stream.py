@@ -33,7 +33,7 @@ DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"
 #: At 1000 the levers' rigid rotation (0.6 rad) visibly opens gaps of a few mm at their flexures.
 DEFAULT_EXAGGERATION = 500.0
 #: What a recording can be made for (``recording_from_args(args, kind, ...)``).
-KINDS = ("scan", "sweep", "modes", "reproduce")
+KINDS = ("scan", "sweep", "modes", "reproduce", "check")
 
 
 def rerun_executable() -> str | None:
@@ -287,5 +287,6 @@ def _recording_notes(rec: Recording) -> str:
     return (f"# Recording\n\n* kind: `{rec.kind}`\n"
             f"* 3-D view: motion exaggerated **x{rec.exaggeration:g}** (`--exaggerate`); signals are unscaled SI\n"
             f"* scans on timeline `{SIM_TIME}`; FRFs on `{LOG_FREQUENCY_TIMELINE}` (1000 log10 f/Hz) and "
-            f"`{FREQUENCY_TIMELINE}`; each mode on its own timeline `mode NN: F Hz label`\n"
+            f"`{FREQUENCY_TIMELINE}`; each mode on its own timeline `mode NN: F Hz label`, each checked mode on\n"
+            "  `check NN: label, lumped F Hz, FEA F Hz`\n"
             "* entity paths: docs/recordings.md\n")
