@@ -284,16 +284,41 @@ def _move_between(content_a: tuple, content_b: tuple) -> RigidMove | None:
     return rigid_move(content_a, content_b)
 
 
+@dataclass(frozen=True)
+class _Moved:
+    """A part of a layout that is a moved copy of its `source`-th part (module notes).
+
+    `made` remembers, by cache folder, the source's condensation last moved and the result: a repeated
+    evaluation of the layout finds both without moving or hashing anything again (the source's entry
+    is the same object while this process holds it, :data:`_LOADED`).
+    """
+
+    source: int
+    move: RigidMove
+    made: dict = field(default_factory=dict, compare=False)
+
+    def of(self, source_entry: tuple, cache_dir) -> tuple:
+        """The moved condensation of `source_entry` (arrays read-only)."""
+        known = self.made.get(str(cache_dir))
+        if known is not None and known[0] is source_entry:
+            return known[1]
+        entry = moved_condensation(source_entry, self.move)
+        for array in entry:
+            array.flags.writeable = False  # as a condensation read from the cache
+        self.made[str(cache_dir)] = (source_entry, entry)
+        return entry
+
+
 @functools.lru_cache(maxsize=256)
 def _congruence_plan(contents: tuple) -> tuple:
     """For each condensation of a layout (`contents`: their contents in layout order): None if the part
-    is condensed itself, else (i, move): the i-th part's condensation moved, i the first earlier part
-    that is condensed itself and congruent to it (module notes)."""
+    is condensed itself, else a :class:`_Moved`: the condensation of the first earlier part that is
+    condensed itself and congruent to it, moved (module notes)."""
     plan: list = []
     condensed: dict[tuple, list[int]] = {}  # signature -> the parts condensed themselves that have it
     for content in contents:
         same = condensed.setdefault(signature(content), [])
-        found = next(((i, move) for i in same for move in (_move_between(contents[i], content),)
+        found = next((_Moved(i, move) for i in same for move in (_move_between(contents[i], content),)
                       if move is not None), None)
         if found is None:
             same.append(len(plan))
@@ -318,12 +343,8 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     profile = functools.cache(lambda: plate_profile(layout, check=True))
     out, entries = {}, []
     for job, moved in zip(jobs, _plan(jobs)):
-        if moved is None:
-            entry = _condensed(job, layout, cache_dir, profile)
-        else:
-            entry = moved_condensation(entries[moved[0]], moved[1])
-            for array in entry:
-                array.flags.writeable = False  # as a condensation read from the cache
+        entry = _condensed(job, layout, cache_dir, profile) if moved is None else moved.of(entries[moved.source],
+                                                                                           cache_dir)
         entries.append(entry)
         K, A, centre, Ci = entry
         out[job.part] = ElasticPart(job.part, job.nodes, K, A, tuple(float(v) for v in centre), Ci)
