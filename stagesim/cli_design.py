@@ -239,7 +239,7 @@ def _cmd_sweep(args) -> int:
 def _cmd_optimize(args) -> int:
     from stagesim.design import design_to_toml
     from stagesim.exceptions import InputError
-    from stagesim.explore.condensations import changed_elastic_parts
+    from stagesim.explore.condensations import changed_elastic_parts, moved_elastic_parts
     from stagesim.explore.evaluate import design_axes, numeric_columns
     from stagesim.explore.keys import apply_values, key_unit, parse_constraint, parse_free
     from stagesim.explore.optimize import optimize
@@ -264,10 +264,13 @@ def _cmd_optimize(args) -> int:
     if not output.parent.exists():
         raise InputError("--output", f"directory {str(output.parent)!r} does not exist")
     changed = changed_elastic_parts(base, free)
-    if changed and not args.json:
-        print(f"stagesim: the free dimensions change elastic parts ({', '.join(changed)}): almost every "
-              "candidate condenses them again, a 3-D FEA of one part each (about a second); --parts rigid "
-              "searches in milliseconds per candidate (docs/design-sweeps.md)", file=sys.stderr)
+    moved = [p for p in moved_elastic_parts(base, free) if p in changed]
+    condensed = [p for p in changed if p not in moved]
+    if condensed and not args.json:
+        copies = f"; {', '.join(moved)} moved copies of other parts, not condensed" if moved else ""
+        print(f"stagesim: the free dimensions change elastic parts ({', '.join(changed)}{copies}): almost every "
+              f"candidate condenses {', '.join(condensed)} again, a 3-D FEA of one part each (about a second); "
+              "--parts rigid searches in milliseconds per candidate (docs/design-sweeps.md)", file=sys.stderr)
     status = StatusLine(objective) if _show_progress(args) else None
     try:
         result = optimize(base, free, objective, maximize=bool(args.maximize), constraints=constraints,
@@ -314,7 +317,7 @@ def _cmd_optimize(args) -> int:
                              "value": _jsonable(result.row.get(c.column)),
                              "satisfied": c.satisfied(result.row.get(c.column))} for c in constraints],
             "evaluations": result.evaluations, "elapsed_s": result.elapsed_s, "history": args.history,
-            "parts": args.parts, "elastic_parts_changed": list(changed),
+            "parts": args.parts, "elastic_parts_changed": list(changed), "elastic_parts_moved": moved,
             "row": {k: _jsonable(v) for k, v in result.row.items()},
         }))
         return 0

@@ -61,7 +61,7 @@ from stagesim.fea.profile import PlateProfile, material_regions, plate_profile
 from stagesim.layout import Layout
 
 __all__ = ["ElasticNode", "ElasticPart", "elastic_parts", "pending_condensations", "selects_elastic", "part_nodes",
-           "is_elastic", "condensation_content", "condensation_contents",
+           "is_elastic", "condensation_content", "condensation_contents", "moved_copies",
            "PART_MESH", "part_mesh", "COUPLING", "cache_folder"]
 
 
@@ -349,6 +349,13 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
         K, A, centre, Ci = entry
         out[job.part] = ElasticPart(job.part, job.nodes, K, A, tuple(float(v) for v in centre), Ci)
     return out
+
+
+def moved_copies(layout: Layout) -> dict[str, str]:
+    """The elastic parts of `layout` that are moved copies of another (module notes): part -> the part
+    whose condensation it takes, moved (:mod:`stagesim.congruence`)."""
+    jobs = _condensations(layout)
+    return {job.part: jobs[moved.source].part for job, moved in zip(jobs, _plan(jobs)) if moved is not None}
 
 
 def condensation_contents(layout: Layout) -> dict[str, tuple]:

@@ -13,7 +13,7 @@ from stagesim.cli import main
 from stagesim.design import load_design, loads_design, with_part_model
 from stagesim.elastic import condensation_contents, pending_condensations, selects_elastic
 from stagesim.exceptions import DesignError
-from stagesim.explore.condensations import changed_elastic_parts, condensation_plan
+from stagesim.explore.condensations import changed_elastic_parts, condensation_plan, moved_elastic_parts
 from stagesim.explore.keys import apply_values, parse_free, parse_vary
 from stagesim.layout import build_layout
 
@@ -64,8 +64,11 @@ def test_an_invalid_variant_is_left_out_of_the_plan(reference, tmp_path):
 
 
 def test_an_optimisation_is_told_which_parts_its_free_dimensions_change(reference):
-    assert changed_elastic_parts(reference, [parse_free(f"{PIVOT}=0.9e-3:1.3e-3", reference)]) == (
-        "x_lever", "y_lever")
+    free = [parse_free(f"{PIVOT}=0.9e-3:1.3e-3", reference)]
+    assert changed_elastic_parts(reference, free) == ("x_lever", "y_lever")
+    # Both levers take the template's pivot: the y lever stays the x lever's moved copy at both bounds;
+    # every y part is one, changed or not (the caller keeps the changed ones).
+    assert moved_elastic_parts(reference, free) == ("y_drive_bar", "y_lever", "y_link", "y_guide_bar")
 
 
 def test_rigid_designs_plan_nothing(tmp_path):

@@ -12,14 +12,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from stagesim.design import StageDesign
-from stagesim.elastic import condensation_contents, pending_condensations, selects_elastic
+from stagesim.elastic import condensation_contents, moved_copies, pending_condensations, selects_elastic
 from stagesim.exceptions import InputError
 from stagesim.layout import build_layout
 
 from stagesim.explore.design_sweep import grid
 from stagesim.explore.keys import FreeVariable, Variable, apply_values
 
-__all__ = ["CondensationPlan", "condensation_plan", "changed_elastic_parts"]
+__all__ = ["CondensationPlan", "condensation_plan", "changed_elastic_parts", "moved_elastic_parts"]
 
 
 @dataclass(frozen=True)
@@ -75,13 +75,32 @@ def changed_elastic_parts(base: StageDesign, free: list[FreeVariable]) -> tuple[
         return ()
     reference = condensation_contents(build_layout(base))
     changed: dict[str, None] = {}
+    for layout in _bound_layouts(base, free):
+        for part, content in condensation_contents(layout).items():
+            if reference.get(part) != content:
+                changed[part] = None
+    return tuple(changed)
+
+
+def moved_elastic_parts(base: StageDesign, free: list[FreeVariable]) -> tuple[str, ...]:
+    """The elastic parts that are moved copies of another part (:func:`stagesim.elastic.moved_copies`:
+    never condensed themselves) at every bound of every free dimension, in layout order: of the parts
+    :func:`changed_elastic_parts` names, these cost a candidate nothing."""
+    if not selects_elastic(base):
+        return ()
+    moved: dict[str, None] | None = None
+    for layout in _bound_layouts(base, free):
+        here = moved_copies(layout)
+        moved = dict.fromkeys(here) if moved is None else {p: None for p in moved if p in here}
+    return tuple(moved or ())
+
+
+def _bound_layouts(base: StageDesign, free: list[FreeVariable]):
+    """The layout of `base` with each free dimension at each of its bounds (the others at the base's
+    values), skipping a bound that is not a valid design."""
     for var in free:
         for bound in (var.lower, var.upper):
             try:
-                layout = build_layout(apply_values(base, {key: bound for key in var.keys}))
+                yield build_layout(apply_values(base, {key: bound for key in var.keys}))
             except InputError:
                 continue
-            for part, content in condensation_contents(layout).items():
-                if reference.get(part) != content:
-                    changed[part] = None
-    return tuple(changed)
