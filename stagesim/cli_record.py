@@ -2,7 +2,7 @@
 
 Wiring into :mod:`stagesim.cli` (docs/recordings.md):
 
-* ``add_recording_args(p)`` on the ``scan``, ``sweep``, ``modes`` and ``reproduce`` parsers
+* ``add_recording_args(p)`` on the ``scan``, ``sweep``, ``modes``, ``reproduce`` and ``check`` parsers
   (``exaggerate=False`` where nothing moves in 3-D, i.e. ``sweep``);
 * in the command, ``with recording_session(args, kind, context) as rec:`` (or ``rec =
   recording_from_args(...)``, then ``rec.close()``) before the work starts, so that a bad ``--rrd`` or
@@ -52,7 +52,7 @@ def recording_from_args(args: argparse.Namespace, kind: str, context):
     args : argparse.Namespace
         Parsed by a parser with :func:`add_recording_args`.
     kind : str
-        "scan", "sweep", "modes" or "reproduce".
+        One of :data:`stagesim.recording.KINDS` ("scan", "sweep", "modes", "reproduce", "check").
     context : stagesim.recording.RecordingContext or callable
         From :func:`stagesim.recording.recording_context`, or a function returning it (called only when
         a recording is asked for: it writes the MJCF, which costs time a run without flags need not pay).
