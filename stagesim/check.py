@@ -78,9 +78,9 @@ from stagesim.stage import Stage
 from stagesim.statics import StaticsResult, compute_statics
 
 __all__ = [
-    "REFERENCES", "MAC_MIN", "CLUSTER_REL", "IN_PLANE_MIN", "BAND_HZ", "PartMotions", "BoundMatch", "ModeRow", "AxisRow",
-    "CheckResult", "CheckShapes", "lumped_part_motions", "fea_part_motions", "weighted_mac", "mode_mac", "subspace_mac", "clusters", "pair_modes", "compare",
-    "run_check", "reference_analyses", "check_figure",
+    "REFERENCES", "MAC_MIN", "CLUSTER_REL", "IN_PLANE_MIN", "BAND_HZ", "PartMotions", "BoundMatch", "ModeRow",
+    "AxisRow", "CheckResult", "CheckShapes", "lumped_part_motions", "fea_part_motions", "weighted_mac", "mode_mac",
+    "subspace_mac", "clusters", "pair_modes", "compare", "run_check", "reference_analyses", "check_figure",
 ]
 
 #: FEA references: "2d" = mean of plane stress and plane strain (both run), "3d" = the extruded plate.

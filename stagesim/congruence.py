@@ -75,9 +75,10 @@ class RigidMove:
 
 @functools.lru_cache(maxsize=4096)
 def signature(content: tuple) -> tuple:
-    """What two congruent contents have equal, exactly (memoised: a sweep's variants repeat most parts): each region's role, kind (polygon or notch),
+    """What two congruent contents have equal, exactly: each region's role, kind (polygon or notch),
     vertex count and notch radius and thickness, the attachment each region belongs to (by index: the
-    names differ between placed copies), the couplings, material, plate thickness and mesh settings."""
+    names differ between placed copies), the couplings, material, plate thickness and mesh settings.
+    Memoised: a sweep's variants repeat most parts."""
     regions, material, thickness, settings, attachments, couplings = content
     index = {name: i for i, (name, _) in enumerate(attachments)}
 
@@ -111,8 +112,8 @@ def rigid_move(content_a: tuple, content_b: tuple, tolerance: float = CONGRUENCE
 
     Q2 and t are the least-squares fit of the ordered points (Kabsch: SVD of their centred
     cross-covariance, a mirror allowed); the contents are congruent when every moved point lies within
-    `tolerance` of its counterpart, every notch axis moves onto the other's (up to sign) and the rest of
-    the contents is equal.
+    `tolerance` of its counterpart, every notch axis (a unit vector) moves onto the other's within the
+    same number (up to sign) and the rest of the contents is equal.
     """
     if signature(content_a) != signature(content_b):
         return None
