@@ -1,6 +1,7 @@
 """Benchmarks of stagesim, printed as one JSON object (medians over repeats, measured in one run).
 
     python scripts/benchmark.py [--repeats N] [--commands] [--reproduce] [--baseline DIR] [--fea [--fea-3d]]
+                                [--congruence]
 
 Ratios compare variants measured in this same run: the spring elements against the weld formulation
 (issue 15) come from scripts/bench_loops.py; ``--commands`` adds whole-command wall times of both
@@ -8,7 +9,9 @@ formulations (scripts/bench_commands.py), ``--reproduce`` includes ``stagesim re
 ``--baseline DIR`` (a checkout of earlier code, its plugins built) times the design sweep of that code
 in the same run (``design_sweep.ratio_vs_baseline_serial``; issue 12). ``--fea``
 adds the lumped evaluation against the 2-D continuum FEA of the same design (scripts/bench_fea.py;
-``--fea-3d`` also the 3-D FEA: minutes, several GB; issue 13).
+``--fea-3d`` also the 3-D FEA: minutes, several GB; issue 13). ``--congruence`` adds the cold condensation
+of the design's elastic parts with the congruent copies moved and with every part condensed
+(scripts/bench_congruence.py, about a minute).
 
 The formulation comparisons (spring elements vs welds: loops, commands) and the design-sweep rate run on
 ``--rigid-design`` (default the first layout, models/yong2009_mixed.toml): welds need rigid parts, and a
@@ -40,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_commands import bench_commands  # noqa: E402  (scripts/ is not a package)
 from bench_design import bench_design, median_time  # noqa: E402
+from bench_congruence import bench_congruence  # noqa: E402
 from bench_fea import bench_fea  # noqa: E402
 from bench_loops import bench_loops, rollout_scaling  # noqa: E402
 from bench_plugin import bench_plugin  # noqa: E402
@@ -61,6 +65,8 @@ def main(argv=None) -> int:
                         help="the pivot-thickness sweep key in the baseline's design format")
     parser.add_argument("--fea", action="store_true", help="lumped evaluation vs 2-D FEA (scripts/bench_fea.py)")
     parser.add_argument("--fea-3d", action="store_true", help="with --fea: also the 3-D FEA (minutes, GBs)")
+    parser.add_argument("--congruence", action="store_true",
+                        help="cold condensation with and without the congruent copies (scripts/bench_congruence.py)")
     args = parser.parse_args(argv)
     path = Path(args.design)
     design = load_design(path)
@@ -98,6 +104,7 @@ def main(argv=None) -> int:
     scan = bench_scan(duration_s=0.1, design=path)
     recording = bench_recording(stage, duration_s=0.1, repeats=2, design_path=path)
     fea = bench_fea(str(path), three_d=args.fea_3d) if args.fea else None
+    congruence = bench_congruence(str(path)) if args.congruence else None
 
     print(json.dumps({
         "stagesim_version": stagesim.__version__,
@@ -131,6 +138,7 @@ def main(argv=None) -> int:
         "recording_100ms_scan": recording,
         "commands": commands,
         "fea": fea,
+        "congruence": congruence,
     }))
     return 0
 

@@ -330,11 +330,14 @@ def _plan(jobs: list[_Condensation]) -> tuple:
     return _congruence_plan(tuple(job.content for job in jobs))
 
 
-def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
+def elastic_parts(layout: Layout, cache_dir=None, move_congruent: bool = True) -> dict[str, ElasticPart]:
     """The elastic parts of a layout (module notes), by name; empty when the design's parts are rigid.
 
     The first call for a design meshes and condenses each part that is not a moved copy of an earlier
     one (seconds per part); later calls read the cache in `cache_dir` (default :func:`cache_folder`).
+    With `move_congruent` False every part is condensed on its own mesh (what the model was before the
+    congruent copies; for studies of the meshes' difference and for the benchmark: the models build
+    from the default).
     """
     jobs = _condensations(layout)
     if not jobs:
@@ -342,7 +345,8 @@ def elastic_parts(layout: Layout, cache_dir=None) -> dict[str, ElasticPart]:
     cache_dir = cache_folder() if cache_dir is None else cache_dir
     profile = functools.cache(lambda: plate_profile(layout, check=True))
     out, entries = {}, []
-    for job, moved in zip(jobs, _plan(jobs)):
+    plan = _plan(jobs) if move_congruent else (None,) * len(jobs)
+    for job, moved in zip(jobs, plan):
         entry = _condensed(job, layout, cache_dir, profile) if moved is None else moved.of(entries[moved.source],
                                                                                            cache_dir)
         entries.append(entry)

@@ -96,8 +96,13 @@ def test_a_moved_condensation_is_the_condensation_of_the_moved_mesh(reference_la
     for got, want in ((K, direct.K), (A, direct.mean_motion), (Ci, direct.interior_compliance)):
         assert np.abs(got - want).max() < 1e-11 * np.abs(want).max()
     assert np.abs(c - np.asarray(direct.centre)).max() < 1e-15
-    # ... and it is what the model uses for the y lever.
+    # ... and it is what the model uses for the y lever; without the congruent copies the y lever is the
+    # directly condensed one (the same condensation of the same mesh; to round-off, as its cache entry
+    # may come from an earlier version of the assembly: 4e-14 apart, docs/fea.md).
     assert np.array_equal(parts["y_lever"].stiffness, K)
+    own = elastic_parts(reference_layout, move_congruent=False)
+    assert np.abs(own["y_lever"].stiffness - direct.K).max() < 1e-12 * np.abs(direct.K).max()
+    assert np.array_equal(own["x_lever"].stiffness, parts["x_lever"].stiffness)
 
 
 def _rigid_motions(part):
