@@ -21,6 +21,8 @@ def default_blueprint(rec):
     has_3d = rec._geometry is not None
     if has_3d:
         lo, hi = rec._geometry.bounds
+        for offset in rec._copy_offsets:  # the view frames every copy of the stage
+            lo, hi = np.minimum(lo, lo + offset), np.maximum(hi, hi + offset)
         centre, size = 0.5 * (lo + hi), float(np.max(hi - lo))
         eye = rrb.EyeControls3D(kind="Orbital", position=centre + size * np.array([0.15, -0.75, 0.95]),
                                 look_target=centre, eye_up=[0.0, 0.0, 1.0])

@@ -120,6 +120,7 @@ def log_check(recording: Recording, stage, result, frames: int = 48, amplitude_m
     offset = np.array([(1.0 + _GAP) * float(hi[0] - lo[0]), 0.0, 0.0])
     for root in (FEA_ROOT, FEA_ROOT + "_rest"):
         st.log(root, rr.Transform3D(translation=offset), static=True, strict=True)
+    recording._copy_offsets.append(offset)
     log_bodies(recording, geo, FEA_ROOT, FEA_ROOT + "_rest")
     analysis = _ANALYSIS.get(shapes.analysis, shapes.analysis)
     top = np.array([0.5 * (lo[0] + hi[0]), hi[1], hi[2]])

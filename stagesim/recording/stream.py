@@ -116,6 +116,7 @@ class Recording:
         self.bytes_written: int | None = None
         # What was logged, for the default blueprint.
         self._geometry = None
+        self._copy_offsets: list = []  # translations [m] of further copies of the stage (the check's FEA)
         self._scan_timelines: list[str] = []
         self._scan_quantities: set[str] = set()
         self._scan_axes: list[str] = []
