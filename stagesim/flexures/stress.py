@@ -185,22 +185,16 @@ def section_max_stress_batch(loads, x, h, b, kt) -> np.ndarray:
     (n, k) float
         Equal, element by element, to :func:`section_max_stress` of each flexure (the same operations).
     """
-    loads = np.asarray(loads, dtype=float)
     x = np.asarray(x, dtype=float)
     h = np.asarray(h, dtype=float)
-    b = np.asarray(b, dtype=float)
-    kt = np.asarray(kt, dtype=float)
-    n = loads.shape[0]
-    if loads.ndim != 3 or loads.shape[1] != 6 or x.shape[0] != n or h.shape != x.shape or b.shape != (n,) \
-            or kt.shape != (n,):
-        raise ValueError(f"expected loads (n, 6, k), x and h (n, s), b and kt (n,), got {loads.shape}, {x.shape}, "
-                         f"{h.shape}, {b.shape}, {kt.shape}")
-    check_sections(b, h, kt)
-    return _peak_stress(loads, x, h, b, kt)
+    if x.ndim != 2 or h.shape != x.shape:
+        raise ValueError(f"expected loads (n, 6, k), x and h (n, s), b and kt (n,), got x {x.shape}, h {h.shape}")
+    # The stations one flexure after another: sections_max_stress with s stations each.
+    return sections_max_stress(loads, x.ravel(), h.ravel(), b, kt, np.full(x.shape[0], x.shape[1]))
 
 
 def check_sections(b: np.ndarray, h: np.ndarray, kt: np.ndarray) -> None:
-    """The checks of :func:`section_max_stress_batch`: ValueError unless every depth `b` [m] and thickness
+    """The checks of :func:`sections_max_stress`: ValueError unless every depth `b` [m] and thickness
     `h` [m] is > 0 and every stress-concentration factor `kt` [-] is >= 1 (arrays of any shape)."""
     if not (b > 0.0).all():
         raise ValueError(f"section depth b must be > 0 m, got min {float(np.min(b))!r} m")
